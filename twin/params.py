@@ -1,0 +1,341 @@
+"""Typed parameters of the single-axis bench, loadable from and savable to TOML.
+
+Everything is SI (m, s, kg, N, Pa); the unit is in each field's name. The numbers
+that a person measures on a bench (geometry, materials, seal friction, motor) are the
+parameters; the quantities the models need (hose stiffness, reflected fluid mass,
+hydraulic damping) are *derived* from them by the properties below, so changing the
+hose length or bore changes the physics.
+
+Geometry and derived hose physics (defaults, 10 m of 12x8 mm polyurethane hose):
+
+=====================  ===============================================================
+quantity               formula
+=====================  ===============================================================
+hose bore area A_h     pi d_i^2 / 4
+effective bulk mod. K  1 / (1/K_water + 2/E (ro^2+ri^2)/(ro^2-ri^2) + 2 nu / E)
+                       (thick-walled tube, Lame; the wall dominates by ~200x)
+line stiffness k_line  K A_p^2 / (A_h L)       in piston coordinates, N/m
+fluid mass m_f         rho A_h L               in hose coordinates, kg
+reflected mass         m_f (A_p / A_h)^2       seen by a piston of area A_p, kg
+laminar wall friction  8 pi mu L               on the fluid, hose coordinates, N s/m
+=====================  ===============================================================
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import TwinInputError, check_positive
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+@dataclass
+class Fluid:
+    """Working fluid (water at 20 degC) and the circuit's pre-pressure."""
+
+    rho_kg_m3: float = 998.0
+    """density"""
+    K_Pa: float = 2.2e9
+    """bulk modulus of the liquid itself"""
+    mu_Pa_s: float = 1.0e-3
+    """dynamic viscosity"""
+    p0_Pa: float = 2.0e5
+    """pre-pressure of both lines (gauge), paper: 2 bar"""
+
+
+@dataclass
+class Hose:
+    """One hose line of the closed circuit (both lines are identical)."""
+
+    length_m: float = 10.0
+    d_inner_m: float = 8.0e-3
+    d_outer_m: float = 12.0e-3
+    E_wall_Pa: float = 75.0e6
+    """Young's modulus of the polyurethane wall (Shore 95-98A PU: 40-80 MPa)"""
+    nu_wall: float = 0.45
+    """Poisson ratio of the wall"""
+    segments: int = 3
+    """number of lumped segments N the line is discretised into (1..20)"""
+
+    @property
+    def A_h_m2(self) -> float:
+        """Bore cross-section of the hose, m^2."""
+        return math.pi * self.d_inner_m ** 2 / 4.0
+
+    @property
+    def volume_m3(self) -> float:
+        """Water volume of one line, m^3."""
+        return self.A_h_m2 * self.length_m
+
+    def K_eff_Pa(self, fluid: Fluid) -> float:
+        """Effective bulk modulus of water in the elastic hose, Pa."""
+        ri, ro = self.d_inner_m / 2.0, self.d_outer_m / 2.0
+        wall = 2.0 / self.E_wall_Pa * ((ro ** 2 + ri ** 2) / (ro ** 2 - ri ** 2) + self.nu_wall)
+        return 1.0 / (1.0 / fluid.K_Pa + wall)
+
+    def mass_kg(self, fluid: Fluid) -> float:
+        """Water mass of one line, kg."""
+        return fluid.rho_kg_m3 * self.volume_m3
+
+    def wave_speed_m_s(self, fluid: Fluid) -> float:
+        """Pressure wave speed c = sqrt(K_eff / rho) in the hose, m/s."""
+        return math.sqrt(self.K_eff_Pa(fluid) / fluid.rho_kg_m3)
+
+
+@dataclass
+class Cylinder:
+    """ISO 15552 single-rod cylinder (master: metal; slave: plastic)."""
+
+    bore_m: float = 0.050
+    rod_m: float = 0.020
+    stroke_m: float = 0.200
+    """usable stroke; positions are measured from mid-stroke, |x| <= stroke/2"""
+    m_piston_kg: float = 0.6
+    """piston plus rod (plus, for the slave, the load-cell adapter)"""
+
+    @property
+    def A_bore_m2(self) -> float:
+        """Piston area on the bore side, m^2 (1.963e-3 for 50 mm)."""
+        return math.pi * self.bore_m ** 2 / 4.0
+
+    @property
+    def A_annulus_m2(self) -> float:
+        """Piston area on the rod side, m^2 (1.649e-3 for 50/20 mm)."""
+        return math.pi * (self.bore_m ** 2 - self.rod_m ** 2) / 4.0
+
+
+@dataclass
+class Friction:
+    """Seal friction of one piston: Stribeck curve plus viscous term.
+
+    F(v) = [F_c + (F_s - F_c) exp(-(v/v_s)^2)] sign(v) + c_v v; while stuck the seal
+    holds any net force up to F_s (breakaway).
+    """
+
+    F_s_N: float = 45.0
+    """breakaway (static) force"""
+    F_c_N: float = 30.0
+    """Coulomb (sliding) force"""
+    v_s_m_s: float = 2.0e-3
+    """Stribeck velocity"""
+    c_v_Ns_m: float = 100.0
+    """viscous coefficient"""
+
+
+@dataclass
+class Motor:
+    """Stepper motor with spindle, in master-piston coordinates."""
+
+    tau_s: float = 0.008
+    """PT1 time constant of the closed-loop stepper position"""
+    k_Gtr_N_m: float = 2.0e7
+    """axial stiffness of spindle, nut, bearings and piston rod"""
+    c_Gtr_Ns_m: float = 2.0e3
+    """structural damping of the spindle"""
+    v_max_m_s: float = 0.15
+    """maximum piston velocity the stepper reaches"""
+    a_max_m_s2: float = 5.0
+    """maximum piston acceleration the stepper reaches"""
+    lead_m: float = 5.0e-3
+    """spindle lead (travel per revolution)"""
+    increments_per_rev: int = 10000
+    """drive position increments per motor revolution"""
+
+
+@dataclass
+class Load:
+    """Load cell plus pneumatic load cylinder with throttles, on the slave rod.
+
+    The throttled air cylinder acts as a damper c_L in parallel with its air spring k_L;
+    the load cell is taken as rigid (its stiffness is orders above the hose).
+    """
+
+    bore_m: float = 0.032
+    stroke_m: float = 0.200
+    p_abs_Pa: float = 1.0e5
+    """absolute air pressure in the chambers (vented through the throttles)"""
+    kappa: float = 1.0
+    """polytropic exponent (1: slow, isothermal)"""
+    vent_fraction: float = 0.9
+    """fraction of the air-spring stiffness relieved by the throttles (0: sealed)"""
+    c_L_Ns_m: float = 250.0
+    """throttle damping as set on the bench"""
+    m_kg: float = 0.5
+    """moving mass of the load cylinder piston and coupling"""
+
+    @property
+    def k_L_N_m(self) -> float:
+        """Air-spring stiffness of both chambers at mid stroke, N/m (kappa p A^2 / V)."""
+        A = math.pi * self.bore_m ** 2 / 4.0
+        V = A * self.stroke_m / 2.0
+        return 2.0 * self.kappa * self.p_abs_Pa * A ** 2 / V * (1.0 - self.vent_fraction)
+
+
+@dataclass
+class Sensor:
+    """Laser interferometer on master and slave, sampled at the control rate."""
+
+    noise_m: float = 0.5e-6
+    """standard deviation of white measurement noise"""
+    resolution_m: float = 0.1e-6
+    """quantisation step (0: none)"""
+
+
+@dataclass
+class Sim:
+    """Numerical settings of the MuJoCo twin."""
+
+    Ts_s: float = 1.0e-3
+    """control and sample period, paper: 1 kHz"""
+    substeps: int = 1
+    """MuJoCo steps per control period"""
+    friction_solref_s: float = 0.002
+    friction_solimp: float = 0.9999
+    """impedance of the friction constraint: near 1 leaves nm/s creep (tested)"""
+    wall_friction_fit_v_m_s: float = 0.05
+    """piston velocity range over which the quadratic hose friction is fitted to Blasius"""
+    rated_pressure_Pa: float = 10.0e5
+    """rated pressure of all components (gauge), paper: 10 bar"""
+
+
+@dataclass
+class BenchParams:
+    """All parameters of the single-axis bench (paper Fig. 3/4)."""
+
+    fluid: Fluid = field(default_factory=Fluid)
+    hose: Hose = field(default_factory=Hose)
+    master: Cylinder = field(default_factory=lambda: Cylinder(m_piston_kg=1.2))
+    slave: Cylinder = field(default_factory=Cylinder)
+    friction_master: Friction = field(default_factory=Friction)
+    friction_slave: Friction = field(default_factory=Friction)
+    motor: Motor = field(default_factory=Motor)
+    load: Load = field(default_factory=Load)
+    sensor: Sensor = field(default_factory=Sensor)
+    sim: Sim = field(default_factory=Sim)
+
+    # ---- validation -------------------------------------------------------------
+    def validate(self) -> "BenchParams":
+        """Check ranges; return self. Raises :class:`TwinInputError`."""
+        check_positive("hose.length_m", self.hose.length_m, unit="m")
+        check_positive("hose.d_inner_m", self.hose.d_inner_m, unit="m")
+        if not self.hose.d_outer_m > self.hose.d_inner_m:
+            raise TwinInputError(
+                f"hose.d_outer_m: expected > d_inner_m = {self.hose.d_inner_m}, "
+                f"found {self.hose.d_outer_m}")
+        seg = self.hose.segments
+        if not isinstance(seg, int) or isinstance(seg, bool) or not 1 <= seg <= 20:
+            raise TwinInputError(f"hose.segments: expected an integer in 1..20, found {seg!r}")
+        check_positive("hose.E_wall_Pa", self.hose.E_wall_Pa, unit="Pa")
+        for name in ("master", "slave"):
+            c = getattr(self, name)
+            check_positive(f"{name}.bore_m", c.bore_m, unit="m")
+            if not 0 <= c.rod_m < c.bore_m:
+                raise TwinInputError(
+                    f"{name}.rod_m: expected 0 <= rod < bore = {c.bore_m}, found {c.rod_m}")
+            check_positive(f"{name}.stroke_m", c.stroke_m, unit="m")
+            check_positive(f"{name}.m_piston_kg", c.m_piston_kg, unit="kg")
+        for name in ("friction_master", "friction_slave"):
+            f = getattr(self, name)
+            check_positive(f"{name}.F_c_N", f.F_c_N, unit="N", allow_zero=True)
+            if f.F_s_N < f.F_c_N:
+                raise TwinInputError(
+                    f"{name}.F_s_N: expected breakaway >= Coulomb = {f.F_c_N} N, found {f.F_s_N}")
+            check_positive(f"{name}.v_s_m_s", f.v_s_m_s, unit="m/s")
+            check_positive(f"{name}.c_v_Ns_m", f.c_v_Ns_m, unit="N s/m", allow_zero=True)
+        check_positive("motor.tau_s", self.motor.tau_s, unit="s")
+        check_positive("motor.k_Gtr_N_m", self.motor.k_Gtr_N_m, unit="N/m")
+        check_positive("sim.Ts_s", self.sim.Ts_s, unit="s")
+        if not isinstance(self.sim.substeps, int) or self.sim.substeps < 1:
+            raise TwinInputError(
+                f"sim.substeps: expected an integer >= 1, found {self.sim.substeps!r}")
+        return self
+
+    # ---- derived quantities -------------------------------------------------------
+    @property
+    def areas_m2(self) -> tuple[float, float]:
+        """(A_a, A_b): the piston areas the two lines act on (annulus line, bore line)."""
+        return self.slave.A_annulus_m2, self.slave.A_bore_m2
+
+    def line_stiffness_N_m(self) -> float:
+        """Hydraulic stiffness k_Hyd of both lines together in piston coordinates, N/m."""
+        K = self.hose.K_eff_Pa(self.fluid)
+        V = self.hose.volume_m3
+        return sum(K * A ** 2 / V for A in self.areas_m2)
+
+    def reflected_fluid_mass_kg(self) -> float:
+        """Water of both lines as seen from a piston, sum m_f (A_p/A_h)^2, kg."""
+        m_f, A_h = self.hose.mass_kg(self.fluid), self.hose.A_h_m2
+        return sum(m_f * (A / A_h) ** 2 for A in self.areas_m2)
+
+    def laminar_damping_Ns_m(self) -> float:
+        """Poiseuille wall friction of both lines in piston coordinates, N s/m."""
+        c_h = 8.0 * math.pi * self.fluid.mu_Pa_s * self.hose.length_m
+        A_h = self.hose.A_h_m2
+        return sum(c_h * (A / A_h) ** 2 for A in self.areas_m2)
+
+    def quarter_wave_hz(self) -> float:
+        """First hose resonance with the master held, c / (4 L) (distributed line), Hz."""
+        return self.hose.wave_speed_m_s(self.fluid) / (4.0 * self.hose.length_m)
+
+    # ---- TOML ------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "BenchParams":
+        """Build from a nested dict; unknown sections or keys raise naming them."""
+        kwargs = {}
+        for f in dataclasses.fields(cls):
+            if f.name not in data:
+                continue
+            section = data[f.name]
+            proto = getattr(cls(), f.name)
+            names = {g.name for g in dataclasses.fields(proto)}
+            unknown = set(section) - names
+            if unknown:
+                raise TwinInputError(
+                    f"[{f.name}]: unknown keys {sorted(unknown)}, expected some of {sorted(names)}")
+            kwargs[f.name] = dataclasses.replace(proto, **section)
+        unknown = set(data) - {f.name for f in dataclasses.fields(cls)} - {"meta", "effects"}
+        if unknown:
+            raise TwinInputError(f"parameter file: unknown sections {sorted(unknown)}")
+        return cls(**kwargs).validate()
+
+    def to_toml(self, path: str | Path, *, header: str = "") -> Path:
+        """Write a readable TOML file (SI units, unit in every key)."""
+        import tomli_w
+        path = Path(path)
+        text = tomli_w.dumps(self.to_dict())
+        if header:
+            text = "".join(f"# {ln}\n" for ln in header.splitlines()) + "\n" + text
+        path.write_text(text)
+        return path
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "BenchParams":
+        path = Path(path)
+        if not path.is_file():
+            raise TwinInputError(f"params: expected a TOML file, found no file at {path}")
+        with path.open("rb") as fh:
+            return cls.from_dict(tomllib.load(fh))
+
+    def with_hose(self, length_m: float | None = None, segments: int | None = None) -> "BenchParams":
+        """A copy with another hose length and/or discretisation."""
+        hose = dataclasses.replace(
+            self.hose,
+            length_m=self.hose.length_m if length_m is None else length_m,
+            segments=self.hose.segments if segments is None else segments)
+        return dataclasses.replace(self, hose=hose).validate()
+
+
+def default_params() -> BenchParams:
+    """The embedded default: the paper's 10 m bench (``models/bench.toml``)."""
+    from models import BENCH_TOML
+    return BenchParams.from_toml(BENCH_TOML)

@@ -1,0 +1,229 @@
+"""The result of one trial on a plant, and the recording format of DESIGN.md.
+
+Time-series convention (the one place it is stated): every trajectory is a 1-D array
+sampled at the control period ``Ts`` (1 ms); sample ``k`` belongs to ``t[k] = k Ts``.
+``u[k]`` is the master setpoint held over ``[t[k], t[k+1])``; ``x_master[k]`` and
+``x_slave[k]`` are measured at ``t[k]``, before ``u[k]`` acts, so the plant has a
+relative degree of at least one sample.
+
+Recordings are CSV with a header row and SI units, columns ``t,u,x_master,x_slave``
+followed by optional ones (pressures, forces, ground truth).
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import TwinInputError
+
+REQUIRED_COLUMNS = ("t", "u", "x_master", "x_slave")
+
+
+@dataclass
+class Trial:
+    """What one trial measured. Arrays have shape (N,) and SI units.
+
+    Attributes
+    ----------
+    t : ndarray, s
+    u : ndarray, m            master setpoint
+    x_master, x_slave : ndarray, m   measured (sensor model applied)
+    x_master_true, x_slave_true : ndarray, m   exact positions
+    p_A, p_B : ndarray, Pa    gauge pressure at the master port of the annulus (A) and
+                              bore (B) line
+    p_max_Pa, p_min_Pa : float   extreme gauge pressure anywhere in either line
+    F_fric_master, F_fric_slave : ndarray, N   seal friction (stick-slip plus viscous)
+    F_load : ndarray, N       force in the load cell
+    flags : list of str       e.g. ``pressure_exceeds_rating``
+    wall_time_s : float       time the simulation took
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    x_master: np.ndarray
+    x_slave: np.ndarray
+    x_master_true: np.ndarray | None = None
+    x_slave_true: np.ndarray | None = None
+    p_A: np.ndarray | None = None
+    p_B: np.ndarray | None = None
+    p_max_Pa: float = float("nan")
+    p_min_Pa: float = float("nan")
+    F_fric_master: np.ndarray | None = None
+    F_fric_slave: np.ndarray | None = None
+    F_load: np.ndarray | None = None
+    flags: list[str] = field(default_factory=list)
+    wall_time_s: float = float("nan")
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def Ts(self) -> float:
+        """Sample period, s."""
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1] - self.t[0] + self.Ts)
+
+    @property
+    def e(self) -> np.ndarray:
+        """Tracking error of the slave, e = u - x_slave (m), measured."""
+        return self.u - self.x_slave
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time over wall time."""
+        return self.duration_s / self.wall_time_s if self.wall_time_s > 0 else float("nan")
+
+    def dominant_oscillation_hz(self, target: np.ndarray | None = None) -> float:
+        """Frequency of the hose oscillation in the deviation, Hz.
+
+        Friction makes the deviation of a periodic motion square-wave-like, with
+        harmonics of the drive frequency falling as 1/f; the spectrum of the deviation's
+        *rate* flattens them, so its largest peak above 0.5 Hz is the resonance that the
+        reversals excite (the paper's T = 0.4 s at 10 m).
+        """
+        y = (self.x_slave_true if self.x_slave_true is not None else self.x_slave)
+        dev = y - (self.u if target is None else target)
+        rate = np.gradient(dev, self.Ts)
+        n = len(rate)
+        nfft = 1 << int(np.ceil(np.log2(n * 4)))
+        spec = np.abs(np.fft.rfft((rate - rate.mean()) * np.hanning(n), nfft))
+        f = np.fft.rfftfreq(nfft, self.Ts)
+        band = (f > 0.5) & (f < 50.0)
+        return float(f[band][np.argmax(spec[band])])
+
+    def metrics(self, target: np.ndarray | None = None) -> dict:
+        """Scalar figures of the trial (SI), as printed by ``hydrotwin simulate --json``."""
+        y = self.x_slave_true if self.x_slave_true is not None else self.x_slave
+        dev = y - (self.u if target is None else target)
+        return {
+            "max_deviation_m": float(np.max(np.abs(dev))),
+            "rms_deviation_m": float(np.sqrt(np.mean(dev ** 2))),
+            "dominant_oscillation_hz": self.dominant_oscillation_hz(target),
+            "peak_pressure_bar": self.p_max_Pa / 1e5,
+            "min_pressure_bar": self.p_min_Pa / 1e5,
+            "peak_friction_slave_N": float(np.max(np.abs(self.F_fric_slave)))
+            if self.F_fric_slave is not None else float("nan"),
+            "duration_s": self.duration_s,
+            "wall_time_s": self.wall_time_s,
+            "realtime_factor": self.realtime_factor,
+            "flags": list(self.flags),
+        }
+
+    def summary(self, target: np.ndarray | None = None) -> str:
+        """A few readable lines with units."""
+        m = self.metrics(target)
+        lines = [
+            f"trial: {self.duration_s:.2f} s at {1 / self.Ts:.0f} Hz, "
+            f"{m['realtime_factor']:.0f}x real time",
+            f"  slave deviation: max {m['max_deviation_m'] * 1e3:.3f} mm, "
+            f"rms {m['rms_deviation_m'] * 1e3:.3f} mm",
+            f"  dominant oscillation: {m['dominant_oscillation_hz']:.2f} Hz",
+            f"  line pressure: {m['min_pressure_bar']:.2f} .. {m['peak_pressure_bar']:.2f} bar (gauge)",
+        ]
+        if self.flags:
+            lines.append("  FLAGS: " + ", ".join(self.flags))
+        return "\n".join(lines)
+
+    # ---- recording format -------------------------------------------------------
+    def columns(self) -> dict[str, np.ndarray]:
+        cols = {"t": self.t, "u": self.u, "x_master": self.x_master, "x_slave": self.x_slave}
+        for name in ("p_A", "p_B", "F_fric_master", "F_fric_slave", "F_load",
+                     "x_master_true", "x_slave_true"):
+            v = getattr(self, name)
+            if v is not None:
+                cols[name] = v
+        return cols
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the trial in the recording format (header row, SI units)."""
+        return write_recording(path, self.columns())
+
+
+def write_recording(path: str | Path, columns: dict[str, np.ndarray]) -> Path:
+    """Write columns (each shape (N,)) to a CSV with a header row."""
+    path = Path(path)
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    with path.open("w", newline="") as fh:
+        fh.write(",".join(names) + "\n")
+        np.savetxt(fh, data, delimiter=",", fmt="%.10g")
+    return path
+
+
+def read_recording(path: str | Path, *, Ts: float | None = 1e-3,
+                   required: tuple[str, ...] = REQUIRED_COLUMNS) -> dict[str, np.ndarray]:
+    """Read a recording CSV into a dict of columns, checking the format.
+
+    Parameters
+    ----------
+    path : str or Path
+    Ts : float or None, s
+        Expected sample period; ``None`` accepts any uniform rate.
+    required : tuple of str
+        Columns that must be present.
+
+    Raises
+    ------
+    TwinInputError
+        Missing file or columns, non-numeric or non-finite values, non-monotonic or
+        non-uniform time, or a sample period other than ``Ts``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise TwinInputError(f"recording: expected a CSV file, found no file at {path}")
+    text = path.read_text()
+    reader = csv.reader(io.StringIO(text))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise TwinInputError(f"recording {path}: expected a header row, found an empty file") from None
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise TwinInputError(
+            f"recording {path}: expected columns {list(required)}, missing {missing} "
+            f"(found {header})")
+    try:
+        data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise TwinInputError(f"recording {path}: expected numbers only, {exc}") from None
+    if data.shape[1] != len(header):
+        raise TwinInputError(
+            f"recording {path}: expected {len(header)} values per row, found {data.shape[1]}")
+    cols = {h: data[:, i] for i, h in enumerate(header)}
+    n = data.shape[0]
+    if n < 2:
+        raise TwinInputError(f"recording {path}: expected at least 2 rows, found {n}")
+    for h, v in cols.items():
+        bad = ~np.isfinite(v)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise TwinInputError(
+                f"recording {path}: column {h!r} expected finite values, found {v[k]!r} in row {k + 1}")
+    t = cols["t"]
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        k = int(np.argmax(dt <= 0))
+        raise TwinInputError(
+            f"recording {path}: expected strictly increasing time, found t={t[k + 1]!r} "
+            f"after t={t[k]!r} (row {k + 2})")
+    Ts_found = float(np.median(dt))
+    if np.max(np.abs(dt - Ts_found)) > 1e-3 * Ts_found + 1e-9:
+        k = int(np.argmax(np.abs(dt - Ts_found)))
+        raise TwinInputError(
+            f"recording {path}: expected uniform sampling at {Ts_found:g} s, found a step of "
+            f"{dt[k]:g} s at row {k + 2}")
+    if Ts is not None and abs(Ts_found - Ts) > 1e-6 * Ts:
+        raise TwinInputError(
+            f"recording {path}: expected sample period {Ts:g} s ({1 / Ts:g} Hz), found {Ts_found:g} s")
+    return cols
+
+
+def metrics_json(d: dict) -> str:
+    """One JSON object, floats as plain numbers."""
+    return json.dumps(d, indent=None, sort_keys=False, default=float)
