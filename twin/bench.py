@@ -59,6 +59,121 @@ def wall_friction_quadratic(rho: float, mu: float, D: float, A_h: float, v_max: 
 
 
 @dataclass
+class HoseLines:
+    """What :func:`add_hose_lines` added to a spec: names and per-joint coefficients."""
+
+    tendons_A: list[str]
+    tendons_B: list[str]
+    damping: dict[str, list[float]]
+    """joint name -> [c_lam (N s/m), c_quad (N s^2/m^2)] of hose wall friction"""
+    relaxed: dict[str, float]
+    """joint name -> qpos per metre of piston position with every segment relaxed"""
+    k_seg_h: float
+    """segment stiffness in hose coordinates, N/m"""
+    A_h: float
+    """hose bore area, m^2"""
+
+
+def add_hose_lines(spec: mujoco.MjSpec, p: BenchParams, *, master: str = "master",
+                   slave: str = "slave", master_geom: str | None = "master_piston",
+                   slave_geom: str | None = "slave_piston", prefix: str = "",
+                   parent=None, y: tuple[float, float] = (0.06, -0.06),
+                   x_span: tuple[float, float] = (-0.45, 0.45), z: float = 0.0) -> HoseLines:
+    """Add the two hose lines of one master-slave pair to ``spec``.
+
+    Parameters
+    ----------
+    spec : mujoco.MjSpec
+        The model to edit; ``master`` and ``slave`` must be slide joints in it whose
+        positive direction pushes fluid into line A (annulus) and draws it from line B.
+    p : BenchParams
+        Hose, fluid and cylinder parameters.
+    master_geom, slave_geom : str or None
+        Piston geoms that receive the reflected half-segment water mass (None: skip).
+    prefix : str
+        Prefix of every added name (``hoseA_0`` becomes ``<prefix>hoseA_0``), so several
+        chains (the phantom's three arms) fit in one model.
+    parent : mujoco.MjsBody, optional
+        Body the fluid nodes hang from (default the world); y, x_span, z place them for
+        the viewer only.
+    """
+    N = p.hose.segments
+    A_h = p.hose.A_h_m2
+    l_seg = p.hose.length_m / N
+    m_seg = p.fluid.rho_kg_m3 * A_h * l_seg
+    k_seg = p.hose.K_eff_Pa(p.fluid) * A_h / l_seg
+    parent = spec.worldbody if parent is None else parent
+
+    # pistons carry half a segment of each line, reflected by r^2
+    for geom, cyl in ((master_geom, p.master), (slave_geom, p.slave)):
+        if geom is not None:
+            r_a, r_b = cyl.A_annulus_m2 / A_h, cyl.A_bore_m2 / A_h
+            spec.geom(geom).mass = spec.geom(geom).mass + 0.5 * m_seg * (r_a ** 2 + r_b ** 2)
+
+    v_fit = p.sim.wall_friction_fit_v_m_s * max(c.A_bore_m2 for c in (p.master, p.slave)) / A_h
+    q_per_len = wall_friction_quadratic(p.fluid.rho_kg_m3, p.fluid.mu_Pa_s, p.hose.d_inner_m,
+                                        A_h, v_fit)
+    lam_per_len = 8.0 * math.pi * p.fluid.mu_Pa_s
+    damping: dict[str, list[float]] = {master: [0.0, 0.0], slave: [0.0, 0.0]}
+    relaxed: dict[str, float] = {master: 1.0, slave: 1.0}
+    tendons: dict[str, list[str]] = {"A": [], "B": []}
+
+    def add_wall(joint: str, length: float, r: float) -> None:
+        # hose velocity v_h = r v; the force on the joint is r F_h(v_h)
+        c = damping.setdefault(joint, [0.0, 0.0])
+        c[0] += lam_per_len * length * r ** 2
+        c[1] += q_per_len * length * r ** 3
+
+    for line, A_m, A_s, sign, yl in (("A", p.master.A_annulus_m2, p.slave.A_annulus_m2, 1.0, y[0]),
+                                     ("B", p.master.A_bore_m2, p.slave.A_bore_m2, -1.0, y[1])):
+        r_m, r_s = A_m / A_h, A_s / A_h
+        add_wall(master, l_seg / 2, r_m)
+        add_wall(slave, l_seg / 2, r_s)
+        nodes = [f"{prefix}hose{line}_{i}" for i in range(1, N)]
+        for i, name in enumerate(nodes, start=1):
+            xpos = x_span[0] + (x_span[1] - x_span[0]) * i / N
+            b = parent.add_body(name=name, pos=[xpos, yl, z])
+            b.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+            b.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.012, 0, 0],
+                       mass=m_seg, material="water", contype=0, conaffinity=0)
+            add_wall(name, l_seg, 1.0)
+            relaxed[name] = sign * r_m
+        parent.add_geom(name=f"{prefix}hose{line}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                        fromto=[x_span[0], yl, z, x_span[1], yl, z], size=[0.006, 0, 0],
+                        material="hose", contype=0, conaffinity=0)
+        for i in range(N):
+            tname = f"{prefix}hose{line}_{i}"
+            t = spec.add_tendon(name=tname)
+            t.stiffness = [k_seg, 0.0, 0.0]
+            t.springlength = [0.0, 0.0]
+            # compressed volume / A_h of segment i: inflow from upstream minus outflow
+            wrap_in = (master, sign * r_m) if i == 0 else (nodes[i - 1], 1.0)
+            wrap_out = (slave, -sign * r_s) if i == N - 1 else (nodes[i], -1.0)
+            for joint, coef in (wrap_in, wrap_out):
+                t.wrap_joint(joint, coef)
+            tendons[line].append(tname)
+    return HoseLines(tendons_A=tendons["A"], tendons_B=tendons["B"], damping=damping,
+                     relaxed=relaxed, k_seg_h=k_seg, A_h=A_h)
+
+
+def set_seal_friction(joint, fr, sim) -> None:
+    """Constraint-based seal friction at the breakaway level on a joint spec (the plant
+    switches the level along the Stribeck curve each step)."""
+    joint.frictionloss = fr.F_s_N
+    joint.solref_friction = [sim.friction_solref_s, 1.0]
+    joint.solimp_friction = [sim.friction_solimp, sim.friction_solimp, 0.001, 0.5, 2.0]
+
+
+def set_motor(actuator, motor) -> None:
+    """Stepper as PT1 (filterexact, tau) driving the piston through the spindle spring:
+    F = k_Gtr (x_mot - x_m) - c_Gtr v_m."""
+    actuator.gainprm[0] = motor.k_Gtr_N_m
+    actuator.biasprm[1] = -motor.k_Gtr_N_m
+    actuator.biasprm[2] = -motor.c_Gtr_Ns_m
+    actuator.dynprm[0] = motor.tau_s
+
+
+@dataclass
 class BenchModel:
     """A compiled bench: the MuJoCo model plus the names and per-dof coefficients
     the plant needs in its loop."""
@@ -73,12 +188,6 @@ class BenchModel:
     k_seg_h: float
     """segment stiffness in hose coordinates, N/m"""
     A_h: float
-    c_seal: np.ndarray
-    """seal viscous damping per dof, N s/m, shape (nv,)"""
-    c_lam: np.ndarray
-    """laminar wall friction per dof, N s/m, shape (nv,)"""
-    c_quad: np.ndarray
-    """turbulent (quadratic) wall friction per dof, F = c_quad v|v|, N s^2/m^2, shape (nv,)"""
     qpos_per_x: np.ndarray
     """qpos of the relaxed chain per metre of piston position, shape (nq,)"""
 
@@ -87,119 +196,42 @@ class BenchModel:
         return self.qpos_per_x * x
 
 
-def build_spec(params: BenchParams) -> mujoco.MjSpec:
+def build_spec(params: BenchParams) -> tuple[mujoco.MjSpec, HoseLines]:
     """Return the bench as an editable :class:`mujoco.MjSpec` (hose lines included)."""
     p = params.validate()
     spec = mujoco.MjSpec.from_file(str(BENCH_XML))
-    N = p.hose.segments
-    A_h = p.hose.A_h_m2
-    l_seg = p.hose.length_m / N
-    m_seg = p.fluid.rho_kg_m3 * A_h * l_seg
-    k_seg = p.hose.K_eff_Pa(p.fluid) * A_h / l_seg
-
     spec.option.timestep = p.sim.Ts_s / p.sim.substeps
-
-    # pistons: own mass plus half a segment of each line, reflected by r^2
-    def piston_mass(cyl, m_extra=0.0):
-        r_a = cyl.A_annulus_m2 / A_h
-        r_b = cyl.A_bore_m2 / A_h
-        return cyl.m_piston_kg + m_extra + 0.5 * m_seg * (r_a ** 2 + r_b ** 2)
-
-    spec.geom("master_piston").mass = piston_mass(p.master)
-    spec.geom("slave_piston").mass = piston_mass(p.slave, p.load.m_kg)
-
-    # hose lines: N-1 interior fluid nodes per line
-    world = spec.worldbody
-    for line, y in (("A", 0.06), ("B", -0.06)):
-        for i in range(1, N):
-            xpos = -0.45 + 0.9 * i / N
-            b = world.add_body(name=f"hose{line}_{i}", pos=[xpos, y, 0.0])
-            b.add_joint(name=f"hose{line}_{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
-            b.add_geom(name=f"hose{line}_{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                       size=[0.012, 0, 0], mass=m_seg, material="water")
-        # the hose itself, drawn as a static tube
-        world.add_geom(name=f"hose{line}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                       fromto=[-0.45, y, 0, 0.45, y, 0], size=[0.006, 0, 0], material="hose")
-
-    for line, A_m, A_s, sign in (("A", p.master.A_annulus_m2, p.slave.A_annulus_m2, 1.0),
-                                 ("B", p.master.A_bore_m2, p.slave.A_bore_m2, -1.0)):
-        r_m, r_s = A_m / A_h, A_s / A_h
-        for i in range(N):
-            t = spec.add_tendon(name=f"hose{line}_{i}")
-            t.stiffness = [k_seg, 0.0, 0.0]
-            t.springlength = [0.0, 0.0]
-            # upstream end of segment i: master port or fluid node i
-            wrap_in = ("master", sign * r_m) if i == 0 else (f"hose{line}_{i}", 1.0)
-            wrap_out = ("slave", -sign * r_s) if i == N - 1 else (f"hose{line}_{i + 1}", -1.0)
-            for joint, coef in (wrap_in, wrap_out):
-                t.wrap_joint(joint, coef)
-
+    spec.geom("master_piston").mass = p.master.m_piston_kg
+    spec.geom("slave_piston").mass = p.slave.m_piston_kg + p.load.m_kg
+    hose = add_hose_lines(spec, p)
     load = spec.tendon("load")
     load.stiffness = [p.load.k_L_N_m, 0.0, 0.0]
     load.damping = [p.load.c_L_Ns_m, 0.0, 0.0]
     load.springlength = [0.0, 0.0]
-
-    motor = spec.actuator("motor")
-    motor.gainprm[0] = p.motor.k_Gtr_N_m
-    motor.biasprm[1] = -p.motor.k_Gtr_N_m
-    motor.biasprm[2] = -p.motor.c_Gtr_Ns_m
-    motor.dynprm[0] = p.motor.tau_s
-
-    for name, fr in (("master", p.friction_master), ("slave", p.friction_slave)):
-        j = spec.joint(name)
-        j.frictionloss = fr.F_s_N
-        j.solref_friction = [p.sim.friction_solref_s, 1.0]
-        j.solimp_friction = [p.sim.friction_solimp, p.sim.friction_solimp, 0.001, 0.5, 2.0]
-    return spec
+    set_motor(spec.actuator("motor"), p.motor)
+    set_seal_friction(spec.joint("master"), p.friction_master, p.sim)
+    set_seal_friction(spec.joint("slave"), p.friction_slave, p.sim)
+    return spec, hose
 
 
 def build(params: BenchParams) -> BenchModel:
-    """Compile the bench for ``params`` and precompute the loop coefficients."""
-    spec = build_spec(params)
+    """Compile the bench for ``params`` and write the wall friction into the model."""
+    spec, hose = build_spec(params)
     model = spec.compile()
     p = params
-    N = p.hose.segments
-    A_h = p.hose.A_h_m2
-    D = p.hose.d_inner_m
-    l_seg = p.hose.length_m / N
-    rho, mu = p.fluid.rho_kg_m3, p.fluid.mu_Pa_s
-    nv = model.nv
-    dof = {model.joint(j).name: int(model.jnt_dofadr[j]) for j in range(model.njnt)}
-
-    c_seal = np.zeros(nv)
-    c_seal[dof["master"]] = p.friction_master.c_v_Ns_m
-    c_seal[dof["slave"]] = p.friction_slave.c_v_Ns_m
-
-    # wall friction per node: (dof, length of water it carries, ratio hose/dof velocity)
-    contrib: list[tuple[int, float, float]] = []
-    for line, Am, As in (("A", p.master.A_annulus_m2, p.slave.A_annulus_m2),
-                         ("B", p.master.A_bore_m2, p.slave.A_bore_m2)):
-        contrib.append((dof["master"], l_seg / 2, Am / A_h))
-        contrib.append((dof["slave"], l_seg / 2, As / A_h))
-        for i in range(1, N):
-            contrib.append((dof[f"hose{line}_{i}"], l_seg, 1.0))
-    c_lam = np.zeros(nv)
-    c_quad = np.zeros(nv)
-    v_fit = p.sim.wall_friction_fit_v_m_s * max(c.A_bore_m2 for c in (p.master, p.slave)) / A_h
-    q_per_len = wall_friction_quadratic(rho, mu, D, A_h, v_fit)
-    for d_, l, r in contrib:
-        # hose velocity v_h = r v; force on the dof r F_h(v_h)
-        c_lam[d_] += 8.0 * math.pi * mu * l * r ** 2
-        c_quad[d_] += q_per_len * l * r ** 3
-
+    seal = {"master": p.friction_master.c_v_Ns_m, "slave": p.friction_slave.c_v_Ns_m}
     qpos_per_x = np.zeros(model.nq)
-    qpos_per_x[model.joint("master").qposadr[0]] = 1.0
-    qpos_per_x[model.joint("slave").qposadr[0]] = 1.0
-    for line, A, sign in (("A", p.master.A_annulus_m2, 1.0), ("B", p.master.A_bore_m2, -1.0)):
-        for i in range(1, N):
-            qpos_per_x[model.joint(f"hose{line}_{i}").qposadr[0]] = sign * A / A_h
-
-    model.dof_damping[:] = c_seal + c_lam
-    model.dof_dampingpoly[:, 0] = c_quad
-    model.dof_dampingpoly[:, 1] = 0.0
+    for name, (c_lam, c_quad) in hose.damping.items():
+        j = model.joint(name)
+        dof = int(j.dofadr[0])
+        model.dof_damping[dof] = c_lam + seal.get(name, 0.0)
+        model.dof_dampingpoly[dof] = [c_quad, 0.0]
+    for name, r in hose.relaxed.items():
+        qpos_per_x[model.joint(name).qposadr[0]] = r
     return BenchModel(
-        params=p, model=model, spec=spec, dof_master=dof["master"], dof_slave=dof["slave"],
-        tendons_A=[model.tendon(f"hoseA_{i}").id for i in range(N)],
-        tendons_B=[model.tendon(f"hoseB_{i}").id for i in range(N)],
-        k_seg_h=p.hose.K_eff_Pa(p.fluid) * A_h / l_seg, A_h=A_h,
-        c_seal=c_seal, c_lam=c_lam, c_quad=c_quad, qpos_per_x=qpos_per_x)
+        params=p, model=model, spec=spec,
+        dof_master=int(model.joint("master").dofadr[0]),
+        dof_slave=int(model.joint("slave").dofadr[0]),
+        tendons_A=[model.tendon(n).id for n in hose.tendons_A],
+        tendons_B=[model.tendon(n).id for n in hose.tendons_B],
+        k_seg_h=hose.k_seg_h, A_h=hose.A_h, qpos_per_x=qpos_per_x)
