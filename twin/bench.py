@@ -72,6 +72,33 @@ class HoseLines:
     """segment stiffness in hose coordinates, N/m"""
     A_h: float
     """hose bore area, m^2"""
+    k_poly_h: tuple[float, float] = (0.0, 0.0)
+    """(k2, k3) of trapped air, N/m^2 and N/m^3, hose coordinates"""
+
+
+def air_stiffness_poly(p: BenchParams, l_seg: float) -> tuple[float, float]:
+    """Second- and third-order stiffness of a hose segment with free air, hose coordinates.
+
+    With an air volume fraction phi at absolute pressure P0 = p0 + 1 bar, a segment of
+    volume V compresses by dV = V dp (1/K_w + wall) + phi V (1 - P0 / (P0 + dp))
+    (isothermal air). The force A_h dp(L) of a tendon of length L = dV / A_h is fitted,
+    the linear term held at the small-signal k_seg, as k2 L^2 + k3 L^3 over
+    dp in -1.5 .. +5 bar (MuJoCo's ``stiffnesspoly``). Returns (k2, k3), N/m^2 and N/m^3.
+    """
+    phi = p.hose.air_fraction
+    if phi <= 0:
+        return 0.0, 0.0
+    A_h = p.hose.A_h_m2
+    V = A_h * l_seg
+    P0 = p.fluid.p0_Pa + 1.0e5
+    liquid = 1.0 / p.hose.K_eff_Pa(p.fluid) - phi / P0   # wall + water compliance per Pa
+    dp = np.linspace(-1.5e5, 5.0e5, 400)
+    dV = V * dp * liquid + phi * V * (1.0 - P0 / (P0 + dp))
+    L, F = dV / A_h, A_h * dp
+    k1 = p.hose.K_eff_Pa(p.fluid) * A_h / l_seg
+    X = np.column_stack([L ** 2, L ** 3])
+    k23, *_ = np.linalg.lstsq(X, F - k1 * L, rcond=None)
+    return float(k23[0]), float(k23[1])
 
 
 def add_hose_lines(spec: mujoco.MjSpec, p: BenchParams, *, master: str = "master",
@@ -102,6 +129,7 @@ def add_hose_lines(spec: mujoco.MjSpec, p: BenchParams, *, master: str = "master
     l_seg = p.hose.length_m / N
     m_seg = p.fluid.rho_kg_m3 * A_h * l_seg
     k_seg = p.hose.K_eff_Pa(p.fluid) * A_h / l_seg
+    k2_air, k3_air = air_stiffness_poly(p, l_seg)
     parent = spec.worldbody if parent is None else parent
 
     # pistons carry half a segment of each line, reflected by r^2
@@ -144,7 +172,7 @@ def add_hose_lines(spec: mujoco.MjSpec, p: BenchParams, *, master: str = "master
         for i in range(N):
             tname = f"{prefix}hose{line}_{i}"
             t = spec.add_tendon(name=tname)
-            t.stiffness = [k_seg, 0.0, 0.0]
+            t.stiffness = [k_seg, k2_air, k3_air]
             t.springlength = [0.0, 0.0]
             # compressed volume / A_h of segment i: inflow from upstream minus outflow
             wrap_in = (master, sign * r_m) if i == 0 else (nodes[i - 1], 1.0)
@@ -153,7 +181,7 @@ def add_hose_lines(spec: mujoco.MjSpec, p: BenchParams, *, master: str = "master
                 t.wrap_joint(joint, coef)
             tendons[line].append(tname)
     return HoseLines(tendons_A=tendons["A"], tendons_B=tendons["B"], damping=damping,
-                     relaxed=relaxed, k_seg_h=k_seg, A_h=A_h)
+                     relaxed=relaxed, k_seg_h=k_seg, A_h=A_h, k_poly_h=(k2_air, k3_air))
 
 
 def set_seal_friction(joint, fr, sim) -> None:
@@ -188,12 +216,21 @@ class BenchModel:
     k_seg_h: float
     """segment stiffness in hose coordinates, N/m"""
     A_h: float
+    k_poly_h: tuple[float, float]
+    """(k2, k3) trapped-air stiffness terms, hose coordinates"""
     qpos_per_x: np.ndarray
     """qpos of the relaxed chain per metre of piston position, shape (nq,)"""
 
     def relaxed_qpos(self, x: float) -> np.ndarray:
         """Joint positions with both pistons at ``x`` (m) and every hose segment relaxed."""
         return self.qpos_per_x * x
+
+
+    def tendon_pressure_Pa(self, length):
+        """Gauge pressure of hose segments from their tendon lengths (m, hose coords)."""
+        k2, k3 = self.k_poly_h
+        L = np.asarray(length)
+        return self.params.fluid.p0_Pa + (self.k_seg_h * L + k2 * L ** 2 + k3 * L ** 3) / self.A_h
 
 
 def build_spec(params: BenchParams) -> tuple[mujoco.MjSpec, HoseLines]:
@@ -234,4 +271,4 @@ def build(params: BenchParams) -> BenchModel:
         dof_slave=int(model.joint("slave").dofadr[0]),
         tendons_A=[model.tendon(n).id for n in hose.tendons_A],
         tendons_B=[model.tendon(n).id for n in hose.tendons_B],
-        k_seg_h=hose.k_seg_h, A_h=hose.A_h, qpos_per_x=qpos_per_x)
+        k_seg_h=hose.k_seg_h, A_h=hose.A_h, k_poly_h=hose.k_poly_h, qpos_per_x=qpos_per_x)

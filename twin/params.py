@@ -63,6 +63,9 @@ class Hose:
     """Poisson ratio of the wall"""
     segments: int = 3
     """number of lumped segments N the line is discretised into (1..20)"""
+    air_fraction: float = 0.0
+    """free-air volume fraction of each line at the pre-pressure (0..0.05): a softer,
+    pressure-dependent line stiffness"""
 
     @property
     def A_h_m2(self) -> float:
@@ -75,10 +78,12 @@ class Hose:
         return self.A_h_m2 * self.length_m
 
     def K_eff_Pa(self, fluid: Fluid) -> float:
-        """Effective bulk modulus of water in the elastic hose, Pa."""
+        """Effective bulk modulus of water in the elastic hose, Pa (small-signal, with any
+        free air at the pre-pressure, isothermal: K_air = p_abs)."""
         ri, ro = self.d_inner_m / 2.0, self.d_outer_m / 2.0
         wall = 2.0 / self.E_wall_Pa * ((ro ** 2 + ri ** 2) / (ro ** 2 - ri ** 2) + self.nu_wall)
-        return 1.0 / (1.0 / fluid.K_Pa + wall)
+        air = self.air_fraction / (fluid.p0_Pa + 1.0e5)
+        return 1.0 / (1.0 / fluid.K_Pa + wall + air)
 
     def mass_kg(self, fluid: Fluid) -> float:
         """Water mass of one line, kg."""
@@ -127,6 +132,8 @@ class Friction:
     """Stribeck velocity"""
     c_v_Ns_m: float = 100.0
     """viscous coefficient"""
+    dF_dir_N: float = 0.0
+    """direction asymmetry: the Coulomb level is F_c + dF/2 for v > 0, F_c - dF/2 for v < 0"""
 
 
 @dataclass
@@ -135,6 +142,10 @@ class Motor:
 
     tau_s: float = 0.008
     """PT1 time constant of the closed-loop stepper position"""
+    dead_time_s: float = 0.0
+    """transport / communication delay of the setpoint (CAN, drive cycle)"""
+    backlash_m: float = 0.0
+    """total play between motor nut and master piston (a play operator on the setpoint)"""
     k_Gtr_N_m: float = 2.0e7
     """axial stiffness of spindle, nut, bearings and piston rod"""
     c_Gtr_Ns_m: float = 2.0e3
@@ -206,6 +217,17 @@ class Sim:
 
 
 @dataclass
+class Residual:
+    """Extra force on the slave piston found by the repair loop's sparse regression.
+
+    ``terms`` maps a term name of :mod:`twin.residual_terms` to its coefficient (SI,
+    force in N), e.g. ``{"x_slave": -4.1e3}`` is F = -4.1e3 N/m * x_slave.
+    """
+
+    terms: dict = field(default_factory=dict)
+
+
+@dataclass
 class BenchParams:
     """All parameters of the single-axis bench (paper Fig. 3/4)."""
 
@@ -219,6 +241,7 @@ class BenchParams:
     load: Load = field(default_factory=Load)
     sensor: Sensor = field(default_factory=Sensor)
     sim: Sim = field(default_factory=Sim)
+    residual: Residual = field(default_factory=Residual)
 
     # ---- validation -------------------------------------------------------------
     def validate(self) -> "BenchParams":
@@ -249,7 +272,15 @@ class BenchParams:
                     f"{name}.F_s_N: expected breakaway >= Coulomb = {f.F_c_N} N, found {f.F_s_N}")
             check_positive(f"{name}.v_s_m_s", f.v_s_m_s, unit="m/s")
             check_positive(f"{name}.c_v_Ns_m", f.c_v_Ns_m, unit="N s/m", allow_zero=True)
+            if abs(f.dF_dir_N) > 2 * f.F_c_N:
+                raise TwinInputError(
+                    f"{name}.dF_dir_N: expected |dF| <= 2 F_c = {2 * f.F_c_N} N, found {f.dF_dir_N}")
         check_positive("motor.tau_s", self.motor.tau_s, unit="s")
+        check_positive("motor.dead_time_s", self.motor.dead_time_s, unit="s", allow_zero=True)
+        check_positive("motor.backlash_m", self.motor.backlash_m, unit="m", allow_zero=True)
+        if not 0.0 <= self.hose.air_fraction <= 0.05:
+            raise TwinInputError(
+                f"hose.air_fraction: expected a fraction in 0..0.05, found {self.hose.air_fraction!r}")
         check_positive("motor.k_Gtr_N_m", self.motor.k_Gtr_N_m, unit="N/m")
         check_positive("sim.Ts_s", self.sim.Ts_s, unit="s")
         if not isinstance(self.sim.substeps, int) or self.sim.substeps < 1:

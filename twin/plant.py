@@ -74,8 +74,13 @@ class _Stepper:
         self.qm = int(bm.model.joint("master").qposadr[0])
         self.qs = int(bm.model.joint("slave").qposadr[0])
         fm, fs = p.friction_master, p.friction_slave
-        self.fric = (fm.F_c_N, fm.F_s_N - fm.F_c_N, 1.0 / fm.v_s_m_s,
-                     fs.F_c_N, fs.F_s_N - fs.F_c_N, 1.0 / fs.v_s_m_s)
+        self.fric = (fm.F_c_N, fm.dF_dir_N / 2, fm.F_s_N, 1.0 / fm.v_s_m_s,
+                     fs.F_c_N, fs.dF_dir_N / 2, fs.F_s_N, 1.0 / fs.v_s_m_s)
+        self.path = SetpointPath(p.motor.dead_time_s, p.motor.backlash_m, p.sim.Ts_s)
+        self.residual = None
+        if p.residual.terms:
+            from .residual_terms import make_residual_force
+            self.residual = make_residual_force(p.residual.terms)
         self.substeps = p.sim.substeps
         self.ten_A = np.array(bm.tendons_A)
         self.ten_B = np.array(bm.tendons_B)
@@ -83,6 +88,7 @@ class _Stepper:
 
     def reset(self, x0: float) -> None:
         m, d = self.model, self.data
+        self.path.reset(x0)
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self.bm.relaxed_qpos(x0)
         d.act[0] = x0
@@ -91,18 +97,25 @@ class _Stepper:
         mujoco.mj_forward(m, d)
 
     def _update(self) -> None:
-        """Stribeck level of both seals from the current velocities."""
-        Fcm, dFm, ivm, Fcs, dFs, ivs = self.fric
-        qvel, fl = self.data.qvel, self.model.dof_frictionloss
-        vm = qvel[self.dm] * ivm
-        vs = qvel[self.ds] * ivs
-        fl[self.dm] = Fcm + dFm * math.exp(-vm * vm)
-        fl[self.ds] = Fcs + dFs * math.exp(-vs * vs)
+        """Seal friction levels along the Stribeck curve, and the residual force, from
+        the current state."""
+        Fcm, hdm, Fsm, ivm, Fcs, hds, Fss, ivs = self.fric
+        d = self.data
+        qvel, fl = d.qvel, self.model.dof_frictionloss
+        v = qvel[self.dm]
+        c = Fcm + hdm if v > 0 else Fcm - hdm
+        fl[self.dm] = c + (Fsm - c) * math.exp(-(v * ivm) ** 2)
+        v = qvel[self.ds]
+        c = Fcs + hds if v > 0 else Fcs - hds
+        fl[self.ds] = c + (Fss - c) * math.exp(-(v * ivs) ** 2)
+        if self.residual is not None:
+            d.qfrc_applied[self.ds] = self.residual(
+                d.qpos[self.qm], d.qpos[self.qs], qvel[self.dm], qvel[self.ds])
 
     def step(self, u_k: float) -> None:
         """Advance one control period with setpoint ``u_k`` (m)."""
         m, d = self.model, self.data
-        d.ctrl[0] = u_k
+        d.ctrl[0] = self.path.step(u_k)
         for _ in range(self.substeps):
             self._update()
             mujoco.mj_step(m, d)
@@ -115,29 +128,106 @@ class _Stepper:
         qvel (N, nv), each sampled at t_k before u[k] acts.
         """
         m, d = self.model, self.data
+        u_eff = self.path.apply(u)
         N = len(u)
         Q = np.empty((N, m.nq))
         TL = np.empty((N, m.ntendon))
         FR = np.empty((N, m.nv))
         V = np.empty((N, m.nv))
         qpos, qvel, ten, qfc, ctrl = d.qpos, d.qvel, d.ten_length, d.qfrc_constraint, d.ctrl
+        qfa = d.qfrc_applied
         fl = m.dof_frictionloss
-        dm, ds, sub = self.dm, self.ds, self.substeps
-        Fcm, dFm, ivm, Fcs, dFs, ivs = self.fric
+        dm, ds, qm, qs, sub = self.dm, self.ds, self.qm, self.qs, self.substeps
+        Fcm, hdm, Fsm, ivm, Fcs, hds, Fss, ivs = self.fric
+        res = self.residual
         exp, step = math.exp, mujoco.mj_step
         for k in range(N):
             Q[k] = qpos
             TL[k] = ten
             FR[k] = qfc
             V[k] = qvel
-            ctrl[0] = u[k]
+            ctrl[0] = u_eff[k]
             for _ in range(sub):
-                vm = qvel[dm] * ivm
-                vs = qvel[ds] * ivs
-                fl[dm] = Fcm + dFm * exp(-vm * vm)
-                fl[ds] = Fcs + dFs * exp(-vs * vs)
+                v = qvel[dm]
+                c = Fcm + hdm if v > 0 else Fcm - hdm
+                fl[dm] = c + (Fsm - c) * exp(-(v * ivm) ** 2)
+                v = qvel[ds]
+                c = Fcs + hds if v > 0 else Fcs - hds
+                fl[ds] = c + (Fss - c) * exp(-(v * ivs) ** 2)
+                if res is not None:
+                    qfa[ds] = res(qpos[qm], qpos[qs], qvel[dm], v)
                 step(m, d)
         return Q, TL, FR, V
+
+
+class SetpointPath:
+    """What happens to a setpoint between the real-time system and the master piston:
+    a dead time (CAN and drive cycle) and the play of the spindle (backlash).
+
+    The play operator y_k = min(max(y_{k-1}, u_k - b/2), u_k + b/2) acts on the delayed
+    setpoint: the seal friction holds the master piston while the nut crosses the gap.
+
+    Parameters
+    ----------
+    dead_time_s : float, s
+        Delay; fractional samples are interpolated linearly.
+    backlash_m : float, m
+        Total play b.
+    Ts : float, s
+        Sample period.
+    """
+
+    def __init__(self, dead_time_s: float, backlash_m: float, Ts: float):
+        self.delay = dead_time_s / Ts
+        self.b2 = backlash_m / 2.0
+        self.Ts = Ts
+        self.reset(0.0)
+
+    @property
+    def identity(self) -> bool:
+        return self.delay == 0 and self.b2 == 0
+
+    def reset(self, x0: float) -> None:
+        n = int(math.ceil(self.delay)) + 2
+        self._buf = [float(x0)] * n
+        self._y = float(x0)
+
+    def apply(self, u: np.ndarray) -> np.ndarray:
+        """The whole trajectory at once (the bench starts at rest at u[0])."""
+        if self.identity:
+            return u
+        y = u
+        if self.delay:
+            k = np.arange(len(u)) - self.delay
+            y = np.interp(k, np.arange(len(u)), u, left=u[0])
+        if self.b2:
+            out = np.empty_like(y)
+            prev = y[0]
+            b2 = self.b2
+            for k, x in enumerate(y):
+                prev = min(max(prev, x - b2), x + b2)
+                out[k] = prev
+            y = out
+        return y
+
+    def step(self, u_k: float) -> float:
+        """One sample of the streaming form (the same operator as :meth:`apply`)."""
+        if self.identity:
+            return u_k
+        buf = self._buf
+        buf.pop(0)
+        buf.append(float(u_k))
+        if self.delay:
+            i = len(buf) - 1 - self.delay
+            i0 = int(math.floor(i))
+            w = i - i0
+            x = buf[i0] * (1 - w) + buf[min(i0 + 1, len(buf) - 1)] * w
+        else:
+            x = buf[-1]
+        if self.b2:
+            self._y = min(max(self._y, x - self.b2), x + self.b2)
+            return self._y
+        return x
 
 
 class BenchTwin:
@@ -244,9 +334,8 @@ class BenchTwin:
         t = np.arange(N) * self.Ts
         xm = Q[:, st.qm].copy()
         xs = Q[:, st.qs].copy()
-        dp_per_len = bm.k_seg_h / bm.A_h
-        pA = p.fluid.p0_Pa + dp_per_len * TL[:, st.ten_A]
-        pB = p.fluid.p0_Pa + dp_per_len * TL[:, st.ten_B]
+        pA = bm.tendon_pressure_Pa(TL[:, st.ten_A])
+        pB = bm.tendon_pressure_Pa(TL[:, st.ten_B])
         p_all = np.concatenate([pA, pB], axis=1)
         F_fric_m = FR[:, 0] - p.friction_master.c_v_Ns_m * V[:, 0]
         F_fric_s = FR[:, 1] - p.friction_slave.c_v_Ns_m * V[:, 1]
@@ -298,12 +387,12 @@ class TwinSession:
     def state(self) -> dict:
         """Positions (m), velocities (m/s) and port pressures (Pa) now."""
         st, d, p = self._st, self._st.data, self.twin.params
-        dp = self.twin.bm.k_seg_h / self.twin.bm.A_h
+        pressure = self.twin.bm.tendon_pressure_Pa
         return {
             "x_master": float(d.qpos[st.qm]), "x_slave": float(d.qpos[st.qs]),
             "v_master": float(d.qvel[st.dm]), "v_slave": float(d.qvel[st.ds]),
-            "p_A": p.fluid.p0_Pa + dp * float(d.ten_length[st.ten_A[0]]),
-            "p_B": p.fluid.p0_Pa + dp * float(d.ten_length[st.ten_B[0]]),
+            "p_A": float(pressure(d.ten_length[st.ten_A[0]])),
+            "p_B": float(pressure(d.ten_length[st.ten_B[0]])),
             "x_motor": float(d.act[0]),
         }
 
