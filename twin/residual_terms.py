@@ -202,3 +202,25 @@ def describe(name: str, coefficient: float) -> str:
     unit = TERMS[name][0]
     return f"force ~ {coefficient:+.3g} {unit} {name}" if name != "1" else \
         f"force ~ {coefficient:+.3g} N"
+
+
+def make_residual_force(terms: dict):
+    """A closure ``F(x_master, x_slave, v_master, v_slave) -> float`` (N) for ``terms``.
+
+    This is what the plant calls from its step loop: the names are resolved once, so a
+    call costs a few hundred nanoseconds.
+    """
+    compiled = compile_terms(terms)
+    if len(compiled) == 1:
+        (c0, f0), = compiled
+
+        def F1(xm, xs, vm, vs):
+            return c0 * f0(xm, xs, vm, vs)
+        return F1
+
+    def F(xm, xs, vm, vs):
+        total = 0.0
+        for c, f in compiled:
+            total += c * f(xm, xs, vm, vs)
+        return total
+    return F
