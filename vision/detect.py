@@ -1,0 +1,255 @@
+"""Chessboard corner detection that is fast on 5 MP frames and exact at full resolution.
+
+Three ways to find the board, tried in this order:
+
+1. ``track``: the corners of the previous frame (optionally predicted forward) are
+   refined directly with ``cornerSubPix`` - first with a wide window, then the fine
+   one. No search at all; a grid check rejects the result if the board moved too far.
+2. ``window``: ``findChessboardCorners`` on a reduced copy of a window around the
+   previous corners.
+3. ``full``: ``findChessboardCorners`` on the whole image reduced to about
+   ``coarse_px`` pixels on its long side.
+
+Whatever found the board, the corners are then refined by ``cornerSubPix`` on the
+full-resolution image, put in a canonical order (corner 0 next to a black corner
+square, so the 180-degree ambiguity of OpenCV's ordering never flips a pose), and
+checked for a smooth grid. A board that is not found, or fails
+the check, is a :class:`Detection` with ``found=False`` and a ``reason`` - never an
+exception and never wrong corners.
+
+Corners are returned as ``(N, 2)`` float64 arrays, OpenCV pixel convention (the centre
+of pixel (0, 0) is (0.0, 0.0)); OpenCV's ``(N, 1, 2)`` is converted at this edge.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .board import Board
+from .errors import VisionInputError, check_image
+
+_FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+
+
+@dataclass
+class Detection:
+    """Result of one chessboard search in one image.
+
+    Attributes
+    ----------
+    found : bool
+    corners : ndarray, shape (N, 2), px, or None
+        Refined corners in canonical order; None when not found.
+    reason : str
+        Empty when found, else why not (for the missing-frame record).
+    method : str
+        ``"track"``, ``"window"``, ``"full"`` or ``""``.
+    grid_residual_px : float, px
+        Largest distance of a corner from a smooth (cubic) fit of the grid (NaN if not
+        found), see :func:`grid_residual`.
+    """
+
+    found: bool
+    corners: np.ndarray | None = None
+    reason: str = ""
+    method: str = ""
+    grid_residual_px: float = float("nan")
+
+    def summary(self) -> str:
+        if not self.found:
+            return f"board not found: {self.reason}"
+        return (f"board found ({self.method}), {len(self.corners)} corners, "
+                f"grid residual {self.grid_residual_px:.3f} px")
+
+
+def spacing_px(corners: np.ndarray, board: Board) -> float:
+    """Median distance between neighbouring corners along rows, px."""
+    c = corners.reshape(board.rows, board.cols, 2)
+    return float(np.median(np.linalg.norm(np.diff(c, axis=1), axis=2)))
+
+
+def canonical_order(img: np.ndarray, corners: np.ndarray, board: Board) -> np.ndarray:
+    """Reverse OpenCV's corner order if needed so corner 0 touches a black corner square.
+
+    The two squares diagonally outside corners 0 and N-1 differ in colour when the
+    board has an even number of columns or rows of squares (9x6 inner corners: 10x7
+    squares); where they do not, the order is left as found.
+    """
+    c = corners.reshape(board.rows, board.cols, 2)
+
+    def outside(p, q):  # centre of the square diagonally outside p, q the inner diagonal neighbour
+        x, y = p + 0.5 * (p - q)
+        h, w = img.shape
+        r = max(1, int(0.15 * np.linalg.norm(p - q)))
+        xi, yi = int(round(x)), int(round(y))
+        patch = img[max(0, yi - r):min(h, yi + r + 1), max(0, xi - r):min(w, xi + r + 1)]
+        return float(patch.mean()) if patch.size else float("nan")
+
+    first = outside(c[0, 0], c[1, 1])
+    last = outside(c[-1, -1], c[-2, -2])
+    if np.isfinite(first) and np.isfinite(last) and first > last + 10:
+        return corners[::-1].copy()
+    return corners
+
+
+def grid_residual(corners: np.ndarray, board: Board) -> float:
+    """Largest distance of a corner from a smooth fit of the corner grid, px.
+
+    Fits x and y as cubic polynomials of the grid indices (i, j) by least squares.
+    Perspective plus lens distortion are smooth, so a true board leaves residuals of a
+    small fraction of the spacing; a corner that jumped to a wrong edge leaves one of
+    the order of the spacing. Unlike a homography fit this is not fooled by strong
+    distortion.
+    """
+    j, i = np.meshgrid(np.arange(board.cols), np.arange(board.rows))
+    a, b = (j.ravel() - (board.cols - 1) / 2) / board.cols, (i.ravel() - (board.rows - 1) / 2) / board.rows
+    A = np.stack([a ** p * b ** q for p in range(4) for q in range(4 - p)], axis=1)
+    coef, *_ = np.linalg.lstsq(A, corners, rcond=None)
+    return float(np.max(np.linalg.norm(A @ coef - corners, axis=1)))
+
+
+@dataclass
+class ChessboardDetector:
+    """Find and refine the inner corners of a chessboard.
+
+    Parameters
+    ----------
+    board : Board
+        Pattern size (and tile length, unused here).
+    coarse_px : int, px
+        Long side of the reduced image searched by ``findChessboardCorners``.
+    subpix_half_px : int or None, px
+        Half size of the fine ``cornerSubPix`` window; None chooses 30 % of the corner
+        spacing, clipped to 4..20 px.
+    max_grid_residual : float
+        A detection is rejected if a corner is further from the smooth grid fit than
+        this fraction of the corner spacing (or 1 px, whichever is larger).
+    """
+
+    board: Board = field(default_factory=Board)
+    coarse_px: int = 820
+    subpix_half_px: int | None = None
+    max_grid_residual: float = 0.2
+
+    def __post_init__(self):
+        if not isinstance(self.board, Board):
+            raise VisionInputError(f"board: expected a vision.Board, found {type(self.board).__name__}")
+        if int(self.coarse_px) < 160:
+            raise VisionInputError(f"coarse_px: expected >= 160 px, found {self.coarse_px!r}")
+
+    # -- public -----------------------------------------------------------------------
+    def detect(self, img, hint: np.ndarray | None = None) -> Detection:
+        """Find the board in ``img``.
+
+        Parameters
+        ----------
+        img : ndarray, shape (H, W), uint8
+            Grey image.
+        hint : ndarray, shape (N, 2), px, optional
+            Expected corner positions (e.g. the previous frame's, predicted forward);
+            enables the ``track`` and ``window`` paths.
+
+        Returns
+        -------
+        Detection
+        """
+        img = check_image("img", img)
+        reasons = []
+        if hint is not None:
+            hint = np.asarray(hint, dtype=np.float64).reshape(-1, 2)
+            if hint.shape[0] != self.board.n_corners or not np.isfinite(hint).all():
+                raise VisionInputError(
+                    f"hint: expected {self.board.n_corners} finite corners (N, 2), found {hint.shape}")
+            det = self._track(img, hint)
+            if det.found:
+                return det
+            reasons.append(f"track: {det.reason}")
+            det = self._window(img, hint)
+            if det.found:
+                return det
+            reasons.append(f"window: {det.reason}")
+        det = self._full(img)
+        if det.found or not reasons:
+            return det
+        det.reason = "; ".join(reasons + [f"full: {det.reason}"])
+        return det
+
+    # -- paths ------------------------------------------------------------------------
+    def _half(self, spacing: float) -> int:
+        if self.subpix_half_px is not None:
+            return int(self.subpix_half_px)
+        return int(np.clip(round(0.3 * spacing), 4, 20))
+
+    def _finish(self, img, corners, method, *, coarse_half=None) -> Detection:
+        h, w = img.shape
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 40, 1e-3)
+        sp = spacing_px(corners, self.board)
+        if not np.isfinite(sp) or sp < 6:
+            return Detection(False, reason=f"corner spacing {sp:.1f} px is below 6 px", method=method)
+        margin = 2
+        if (corners.min() < margin or corners[:, 0].max() > w - 1 - margin
+                or corners[:, 1].max() > h - 1 - margin):
+            return Detection(False, reason="board touches the image border", method=method)
+        c = corners.astype(np.float32).reshape(-1, 1, 2)
+        if coarse_half:
+            hw = int(min(coarse_half, 0.45 * sp))
+            c = cv2.cornerSubPix(img, c, (hw, hw), (-1, -1),
+                                 (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 8, 0.05))
+        half = min(self._half(sp), max(2, int(0.45 * sp)))
+        c = cv2.cornerSubPix(img, c, (half, half), (-1, -1), crit).reshape(-1, 2).astype(np.float64)
+        res = grid_residual(c, self.board)
+        tol = max(1.0, self.max_grid_residual * sp)
+        if not np.isfinite(res) or res > tol:
+            return Detection(False, reason=f"corners fail the grid check (residual {res:.2f} px > "
+                                           f"{tol:.2f} px)", method=method, grid_residual_px=res)
+        c = canonical_order(img, c, self.board)
+        return Detection(True, c, "", method, res)
+
+    def _track(self, img, hint) -> Detection:
+        sp = spacing_px(hint, self.board)
+        det = self._finish(img, hint, "track", coarse_half=int(0.4 * sp))
+        if det.found:
+            # the board must be where we looked: reject a refinement that wandered
+            moved = np.linalg.norm(det.corners - hint, axis=1)
+            moved_rev = np.linalg.norm(det.corners[::-1] - hint, axis=1)
+            if min(moved.max(), moved_rev.max()) > 0.4 * sp:
+                return Detection(False, reason="corners moved more than 0.4 spacing", method="track")
+        return det
+
+    def _find(self, img, x0=0, y0=0) -> tuple[np.ndarray | None, str]:
+        h, w = img.shape
+        s = max(1.0, max(h, w) / float(self.coarse_px))
+        small = img if s == 1.0 else cv2.resize(img, (int(round(w / s)), int(round(h / s))),
+                                                interpolation=cv2.INTER_AREA)
+        ok, c = cv2.findChessboardCorners(small, self.board.pattern_size, flags=_FIND_FLAGS)
+        if not ok:
+            return None, (f"no {self.board.cols}x{self.board.rows} chessboard found "
+                          f"(search at 1/{s:.1f} scale)")
+        sx, sy = w / small.shape[1], h / small.shape[0]
+        c = c.reshape(-1, 2).astype(np.float64)
+        c = (c + 0.5) * [sx, sy] - 0.5 + [x0, y0]
+        return c, ""
+
+    def _window(self, img, hint) -> Detection:
+        sp = spacing_px(hint, self.board)
+        h, w = img.shape
+        pad = 2.0 * sp
+        x0, y0 = (hint.min(axis=0) - pad).astype(int)
+        x1, y1 = (hint.max(axis=0) + pad).astype(int)
+        x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
+        if x1 - x0 < 32 or y1 - y0 < 32:
+            return Detection(False, reason="window around the last position is outside the image")
+        c, why = self._find(img[y0:y1, x0:x1], x0, y0)
+        if c is None:
+            return Detection(False, reason=why, method="window")
+        return self._finish(img, c, "window", coarse_half=3)
+
+    def _full(self, img) -> Detection:
+        c, why = self._find(img)
+        if c is None:
+            return Detection(False, reason=why, method="full")
+        s = max(1.0, max(img.shape) / float(self.coarse_px))
+        return self._finish(img, c, "full", coarse_half=int(math.ceil(2 * s)) + 1)
