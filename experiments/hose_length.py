@@ -1,0 +1,111 @@
+"""Experiment: hose length (paper Fig. 5 and Fig. 14).
+
+1. A 50 mm sine stroke at 0.2 Hz for hose lengths 1..20 m: max slave deviation and the
+   hose oscillation frequency against length, and target versus actual at 10 m.
+2. Each reduced-order model against the twin over a 150 mm move at 5 m and 10 m (the
+   paper: its models reached ~0.3 mm at 5 m and ~1.0 mm at 10 m against the real bench).
+
+Results are written as they finish (``hose_sweep.jsonl``, ``reduced_models.json``).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from .plots import plot_trial, plt, save
+
+LENGTHS_M = (1.0, 2.5, 5.0, 7.5, 10.0, 12.5, 15.0, 20.0)
+
+
+def hose_sweep(out: Path, lengths=LENGTHS_M, segments: int = 3, progress: bool = True) -> list[dict]:
+    """Sine trials over hose lengths; one JSON line per length in ``out/hose_sweep.jsonl``."""
+    from twin import BenchTwin, default_params, trajectories
+    from twin.reduced import ReducedModel
+    out.mkdir(parents=True, exist_ok=True)
+    u = trajectories.sine(0.05, 0.2, 10.0)
+    rows = []
+    path = out / "hose_sweep.jsonl"
+    path.write_text("")
+    for L in tqdm(lengths, desc="hose lengths", disable=not progress):
+        p = default_params().with_hose(length_m=L, segments=segments)
+        tr = BenchTwin(p, sensor=None).run(u)
+        m = tr.metrics()
+        row = {"hose_length_m": L, "max_deviation_m": m["max_deviation_m"],
+               "rms_deviation_m": m["rms_deviation_m"],
+               "dominant_oscillation_hz": m["dominant_oscillation_hz"],
+               "two_mass_mode_hz": ReducedModel(p, "two_mass").mode_hz(),
+               "quarter_wave_hz": p.quarter_wave_hz(),
+               "peak_pressure_bar": m["peak_pressure_bar"]}
+        rows.append(row)
+        with path.open("a") as fh:
+            fh.write(json.dumps(row) + "\n")
+        if L == 10.0:
+            plot_trial(tr, out / "sine_10m.png", title="50 mm sine, 0.2 Hz, 10 m hose (twin)")
+    L = np.array([r["hose_length_m"] for r in rows])
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].plot(L, [r["max_deviation_m"] * 1e3 for r in rows], "o-")
+    ax[0].axhline(1.0, color="r", ls=":", lw=0.8, label="paper: well below 1 mm at 10 m")
+    ax[0].set_xlabel("hose length [m]")
+    ax[0].set_ylabel("max slave deviation [mm]")
+    ax[0].legend(fontsize=8)
+    ax[1].plot(L, [r["dominant_oscillation_hz"] for r in rows], "o-", label="twin (spectrum)")
+    ax[1].plot(L, [r["two_mass_mode_hz"] for r in rows], "s--", label="two-mass mode")
+    ax[1].plot(L, [r["quarter_wave_hz"] for r in rows], ":", label="c / 4L")
+    ax[1].plot([10.0], [2.5], "r*", ms=12, label="paper: T = 0.4 s")
+    ax[1].set_xlabel("hose length [m]")
+    ax[1].set_ylabel("hose oscillation [Hz]")
+    ax[1].set_yscale("log")
+    ax[1].legend(fontsize=8)
+    for a in ax:
+        a.grid(alpha=0.3)
+    save(fig, out / "hose_sweep.png")
+    return rows
+
+
+def reduced_vs_twin(out: Path, lengths=(5.0, 10.0), progress: bool = True) -> list[dict]:
+    """Max |x_slave| difference of each reduced model to the twin over a 150 mm move."""
+    from twin import BenchTwin, default_params, trajectories
+    from twin.reduced import ReducedModel
+    out.mkdir(parents=True, exist_ok=True)
+    u = trajectories.smooth_move(0.15, 3.0, 1.0)
+    rows = []
+    models = (("two_mass", 1), ("three_mass", 1), ("physical", 1), ("physical", 3))
+    bar = tqdm(total=len(lengths) * (len(models) + 1), desc="reduced models", disable=not progress)
+    fig, axes = plt.subplots(1, len(lengths), figsize=(11, 4), squeeze=False)
+    for ax, L in zip(axes[0], lengths):
+        p = default_params().with_hose(length_m=L)
+        tr = BenchTwin(p, sensor=None).run(u)
+        bar.update()
+        for kind, seg in models:
+            rm = ReducedModel(p, kind, seg)
+            r = rm.simulate(u)
+            err = r["x_slave"] - tr.x_slave_true
+            rows.append({"hose_length_m": L, "model": rm.name, "mode_hz": rm.mode_hz(),
+                         "max_error_m": float(np.max(np.abs(err))),
+                         "rms_error_m": float(np.sqrt(np.mean(err ** 2)))})
+            ax.plot(tr.t, err * 1e3, lw=1, label=rm.name)
+            bar.update()
+        ax.set_title(f"150 mm move, {L:g} m hose: model - twin")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("x_slave error [mm]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    bar.close()
+    save(fig, out / "reduced_models.png")
+    (out / "reduced_models.json").write_text(json.dumps(rows, indent=1))
+    return rows
+
+
+def reduced_table(rows: list[dict]) -> str:
+    """Markdown table of :func:`reduced_vs_twin` with the paper's figures beside."""
+    paper = {5.0: "~0.3 mm", 10.0: "~1.0 mm"}
+    lines = ["| hose | model | mode [Hz] | max error vs twin [mm] | rms [mm] | paper (models vs real bench) |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['hose_length_m']:g} m | {r['model']} | {r['mode_hz']:.2f} | "
+                     f"{r['max_error_m'] * 1e3:.3f} | {r['rms_error_m'] * 1e3:.3f} | "
+                     f"{paper.get(r['hose_length_m'], '')} |")
+    return "\n".join(lines)

@@ -1,0 +1,158 @@
+"""``hydrotwin simulate``, ``hydrotwin bench`` and ``hydrotwin view``: the axis twin on its own."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def add_bench_args(p: argparse.ArgumentParser) -> None:
+    """Options that select the bench: parameter file, hose length, segments."""
+    p.add_argument("--model", type=Path, metavar="TOML",
+                   help="parameter file (default: the embedded 10 m bench, models/bench.toml); "
+                        "e.g. a repaired twin's model.toml")
+    p.add_argument("--hose-length", type=float, metavar="M", help="hose length in m (default 10)")
+    p.add_argument("--segments", type=int, metavar="N", help="hose segments per line, 1..20 (default 3)")
+
+
+def load_params(args):
+    """BenchParams from --model/--hose-length/--segments."""
+    from twin import BenchParams, default_params
+    p = BenchParams.from_toml(args.model) if args.model else default_params()
+    if args.hose_length is not None or args.segments is not None:
+        if args.hose_length is not None and not args.hose_length > 0:
+            raise ValueError(f"--hose-length: expected a length > 0 m, found {args.hose_length}")
+        p = p.with_hose(length_m=args.hose_length, segments=args.segments)
+    return p
+
+
+def add_trajectory_args(p: argparse.ArgumentParser, default: str = "sine") -> None:
+    g = p.add_argument_group("trajectory")
+    g.add_argument("--trajectory", default=default, choices=["sine", "breathing", "move", "csv"],
+                   help="target shape (default %(default)s); csv takes the u column of --input")
+    g.add_argument("--input", type=Path, metavar="CSV",
+                   help="recording (t,u,...) whose u column is the setpoint (implies --trajectory csv)")
+    g.add_argument("--stroke", type=float, default=0.05, metavar="M", help="sine peak-to-peak stroke, m (default 0.05)")
+    g.add_argument("--frequency", type=float, default=0.2, metavar="HZ", help="sine frequency, Hz (default 0.2)")
+    g.add_argument("--amplitude", type=float, default=0.02, metavar="M", help="breathing amplitude b, m (default 0.02)")
+    g.add_argument("--period", type=float, default=5.0, metavar="S", help="breathing period tau, s (default 5)")
+    g.add_argument("--shape", type=int, default=2, metavar="N", help="breathing exponent n of cos^2n (default 2)")
+    g.add_argument("--distance", type=float, default=0.15, metavar="M", help="move distance, m (default 0.15)")
+    g.add_argument("--duration", type=float, metavar="S", help="duration, s (default two sine periods / one breath)")
+
+
+def make_trajectory(args, Ts: float = 1e-3) -> np.ndarray:
+    from twin import read_recording, trajectories
+    if args.input is not None or args.trajectory == "csv":
+        if args.input is None:
+            raise ValueError("--input: expected a recording CSV with --trajectory csv, found none")
+        return read_recording(args.input, Ts=Ts, required=("t", "u"))["u"]
+    if args.trajectory == "sine":
+        return trajectories.sine(args.stroke, args.frequency, args.duration, Ts)
+    if args.trajectory == "breathing":
+        return trajectories.breathing(args.amplitude, args.period, args.shape, args.duration, Ts)
+    return trajectories.smooth_move(args.distance, args.duration or 3.0, 1.0, Ts)
+
+
+def cmd_simulate(args) -> int:
+    from twin import BenchTwin
+    from .plots import plot_trial
+    p = load_params(args)
+    tw = BenchTwin(p, sensor=None if args.no_noise else "default", seed=args.seed)
+    u = make_trajectory(args, tw.Ts)
+    trial = tw.run(u)
+    if args.out:
+        trial.to_csv(args.out)
+    if args.plot:
+        plot_trial(trial, args.plot, title=f"{p.hose.length_m:g} m hose, {p.hose.segments} segments")
+    m = trial.metrics()
+    m.update(hose_length_m=p.hose.length_m, segments=p.hose.segments)
+    if args.json:
+        print(json.dumps(m))
+    else:
+        print(trial.summary())
+        for f in (args.out, args.plot):
+            if f:
+                print(f"wrote {f}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .benchmark import run_benchmark
+    res = run_benchmark(duration_s=args.duration, repeats=args.repeats, progress=not args.json)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(res["table"])
+    return 0
+
+
+def cmd_hose_sweep(args) -> int:
+    from .hose_length import hose_sweep, reduced_table, reduced_vs_twin
+    out = args.out
+    rows = hose_sweep(out, progress=not args.json)
+    red = reduced_vs_twin(out, progress=not args.json)
+    if args.json:
+        print(json.dumps({"hose_sweep": rows, "reduced_models": red}))
+    else:
+        print(f"{'L [m]':>6s} {'max dev [mm]':>13s} {'osc [Hz]':>9s} {'2-mass [Hz]':>11s} {'p max [bar]':>11s}")
+        for r in rows:
+            print(f"{r['hose_length_m']:6.1f} {r['max_deviation_m'] * 1e3:13.3f} "
+                  f"{r['dominant_oscillation_hz']:9.2f} {r['two_mass_mode_hz']:11.2f} "
+                  f"{r['peak_pressure_bar']:11.2f}")
+        print()
+        print(reduced_table(red))
+        print(f"figures and data in {out}/")
+    return 0
+
+
+def cmd_view(args) -> int:
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") and sys.platform != "darwin":
+        print("hydrotwin view: no display found (DISPLAY is unset): the interactive MuJoCo viewer "
+              "needs a screen. Run it on a desktop, or use `hydrotwin simulate --plot FILE`.",
+              file=sys.stderr)
+        return 1
+    import mujoco.viewer
+    from twin import BenchTwin
+    tw = BenchTwin(load_params(args), sensor=None)
+    mujoco.viewer.launch(tw.model, tw.data)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="run one trial on the axis twin",
+                       description="Run one trial of the single-axis bench twin and report the "
+                                   "slave deviation, hose oscillation and pressures.")
+    add_bench_args(p)
+    add_trajectory_args(p)
+    p.add_argument("--no-noise", action="store_true", help="exact positions instead of the interferometer model")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    p.add_argument("--out", type=Path, metavar="CSV", help="write the recording (t,u,x_master,x_slave,...)")
+    p.add_argument("--plot", type=Path, metavar="PNG", help="plot target vs actual, deviation, pressures")
+    p.add_argument("--json", action="store_true", help="print one JSON object of figures (SI units)")
+    p.set_defaults(func=cmd_simulate)
+
+    b = sub.add_parser("bench", help="speed of the twin beside solve_ivp",
+                       description="Real-time factor of the 10 m bench (3 segments, friction on, "
+                                   "1 kHz) and of the same equations with scipy solve_ivp at equal "
+                                   "accuracy, side by side.")
+    b.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time per run (default 10 s)")
+    b.add_argument("--repeats", type=int, default=3, help="timed repeats of the twin (default 3)")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.set_defaults(func=cmd_bench)
+
+    h = sub.add_parser("hose-sweep", help="experiment: deviation and oscillation vs hose length",
+                       description="Paper Fig. 5/14: 50 mm sine at 0.2 Hz for hose lengths 1-20 m, "
+                                   "and the reduced-order models against the twin over a 150 mm "
+                                   "move at 5 m and 10 m.")
+    h.add_argument("--out", type=Path, default=Path("out_hose"), help="output folder (default out_hose)")
+    h.add_argument("--json", action="store_true", help="print one JSON object")
+    h.set_defaults(func=cmd_hose_sweep)
+
+    v = sub.add_parser("view", help="the interactive MuJoCo viewer (needs a display)")
+    add_bench_args(v)
+    v.set_defaults(func=cmd_view)
