@@ -83,7 +83,7 @@ class PhantomGeometry:
     stroke_margin_m: float = 0.005
     slide_range_m: tuple = (0.20, 0.40)
     uj_max_rad: float = float(np.deg2rad(25.0))
-    marker_offset_m: float = 0.02
+    marker_offset_m: float = 0.08
     cond_max: float = 20.0
     workspace_half_m: float = 0.05
     """half edge of the specified probe workspace cube around the rest position"""
