@@ -1,0 +1,144 @@
+"""The effect library: additions to the declared twin, each with its physical meaning.
+
+The declared model is the paper's two-mass structure (1..3 hose segments, PT1 motor,
+spindle stiffness, Coulomb + viscous seals, F_s = F_c). An effect switches on a piece
+of physics the declared model lacks; its parameters are BenchParams paths (see
+:mod:`twin.fit`) with a start value and bounds for the fit.
+
+========================  ===========================================  ======================================
+effect                    physics                                      parameters (SI)
+========================  ===========================================  ======================================
+``stribeck``              breakaway above the Coulomb level            friction_slave.dF_s_N, friction_master.dF_s_N
+``backlash``              play between motor nut and master piston     motor.backlash_m
+``dead_time``             transport / CAN delay of the setpoint        motor.dead_time_s
+``hose_mode``             internal oscillation: more hose segments     hose.segments (discrete), hose.E_wall_Pa
+``air_compliance``        trapped air: pressure-dependent stiffness    hose.air_fraction, hose.E_wall_Pa
+``asymmetric_friction``   Coulomb level differs per direction          friction_slave.dF_dir_N, friction_master.dF_dir_N
+``sindy``                 generic: sparse terms of :mod:`residual_terms` residual.terms.<term> (found by :mod:`twin.sindy`)
+========================  ===========================================  ======================================
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .errors import TwinInputError
+from .fit import FitParameter, get_param, set_params
+from .params import BenchParams
+
+
+@dataclass
+class Effect:
+    """One effect of the library.
+
+    Attributes
+    ----------
+    name : str
+    meaning : str
+        Physical reading, one sentence.
+    parameters : tuple of (path, x0, lo, hi)
+        Continuous parameters, start value and bounds (SI); x0 = None keeps the current.
+    discrete : dict {path: tuple}
+        Discrete choices tried one by one (e.g. hose segments).
+    refit : tuple of str
+        Baseline paths refitted together with the effect (they trade off with it).
+    """
+
+    name: str
+    meaning: str
+    parameters: tuple = ()
+    discrete: dict = field(default_factory=dict)
+    refit: tuple = ("friction_slave.F_c_N", "hose.E_wall_Pa")
+
+    @property
+    def n_params(self) -> int:
+        return len(self.parameters) + len(self.discrete)
+
+    def fit_parameters(self, p: BenchParams) -> list[FitParameter]:
+        """The effect's parameters with start values (clipped into bounds)."""
+        out = []
+        for path, x0, lo, hi in self.parameters:
+            if path.endswith("dF_dir_N"):  # |dF| <= 2 F_c (validated by BenchParams)
+                Fc = get_param(p, path.replace("dF_dir_N", "F_c_N"))
+                lo, hi = max(lo, -1.9 * Fc), min(hi, 1.9 * Fc)
+            v = get_param(p, path) if x0 is None else x0
+            out.append(FitParameter(path, min(max(v, lo), hi), lo, hi))
+        return out
+
+    def switch_on(self, p: BenchParams, choice: dict | None = None) -> BenchParams:
+        """``p`` with the effect at its start values (and a discrete ``choice``)."""
+        vals = {q.path: q.x0 for q in self.fit_parameters(p)}
+        vals.update(choice or {})
+        return set_params(p, vals)
+
+    def describe(self, p: BenchParams) -> dict:
+        """The effect's parameter values in ``p``."""
+        paths = [q[0] for q in self.parameters] + list(self.discrete)
+        return {path: get_param(p, path) for path in paths}
+
+
+LIBRARY: dict[str, Effect] = {e.name: e for e in (
+    Effect("stribeck",
+           "seal breakaway: a stuck seal holds up to F_s > F_c, then slips (stick-slip "
+           "jump after every reversal and dwell)",
+           (("friction_slave.dF_s_N", 10.0, 0.0, 150.0),
+            ("friction_master.dF_s_N", 5.0, 0.0, 150.0))),
+    Effect("backlash",
+           "play b between the motor nut and the master piston: the master waits b at each "
+           "reversal",
+           (("motor.backlash_m", 100e-6, 0.0, 3e-3),),
+           refit=("friction_slave.F_c_N", "friction_master.F_c_N")),
+    Effect("dead_time",
+           "transport / communication delay of the setpoint (CAN, drive cycle)",
+           (("motor.dead_time_s", 5e-3, 0.0, 0.08),),
+           refit=("friction_slave.F_c_N", "motor.tau_s")),
+    Effect("hose_mode",
+           "the water column oscillates inside the hose: a line of more lumped segments "
+           "(paper: 'internal vibration behavior' at 10 m)",
+           (), discrete={"hose.segments": (6, 10, 16)},
+           refit=("friction_slave.F_c_N", "hose.E_wall_Pa", "load.c_L_Ns_m")),
+    Effect("air_compliance",
+           "free air trapped in the lines: softer, pressure-dependent stiffness",
+           (("hose.air_fraction", 0.003, 0.0, 0.05),),
+           refit=("friction_slave.F_c_N", "hose.E_wall_Pa")),
+    Effect("asymmetric_friction",
+           "seal friction differs with direction: Coulomb F_c +- dF/2",
+           (("friction_slave.dF_dir_N", 0.0, -60.0, 60.0),
+            ("friction_master.dF_dir_N", 0.0, -60.0, 60.0))),
+)}
+
+
+def sindy_effect(terms: dict, bounds_factor: float = 4.0) -> Effect:
+    """The generic fallback as an effect: extra slave force terms found by SINDy.
+
+    Parameters
+    ----------
+    terms : dict {term: coefficient}
+        Terms and first coefficients from :class:`twin.sindy.SINDyResidual`.
+    """
+    if not terms:
+        raise TwinInputError("terms: expected at least one term, found none")
+    params = []
+    for name, c in terms.items():
+        span = bounds_factor * abs(c) + 1e-9
+        params.append((f"residual.terms.{name}", c, c - span, c + span))
+    return Effect("sindy", "force terms on the slave found by sparse regression: "
+                  + ", ".join(terms), tuple(params),
+                  refit=("friction_slave.F_c_N",))
+
+
+def get_effect(name: str) -> Effect:
+    if name not in LIBRARY:
+        raise TwinInputError(f"effect: expected one of {sorted(LIBRARY)}, found {name!r}")
+    return LIBRARY[name]
+
+
+def declared(p: BenchParams, segments: int | None = None) -> BenchParams:
+    """The declared (baseline) model from ``p``: every library effect off, F_s = F_c."""
+    vals = {"friction_slave.dF_s_N": 0.0, "friction_master.dF_s_N": 0.0,
+            "friction_slave.dF_dir_N": 0.0, "friction_master.dF_dir_N": 0.0,
+            "motor.dead_time_s": 0.0, "motor.backlash_m": 0.0, "hose.air_fraction": 0.0}
+    if segments is not None:
+        vals["hose.segments"] = segments
+    q = set_params(p, vals)
+    import dataclasses
+    return dataclasses.replace(q, residual=dataclasses.replace(q.residual, terms={}))
