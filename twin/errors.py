@@ -40,7 +40,7 @@ def check_trajectory(name: str, x, *, Ts: float | None = None, ndim: int = 1) ->
     if bad.any():
         k = int(np.argwhere(bad)[0][0])
         raise TwinInputError(
-            f"{name}: expected finite values, found {a.reshape(a.shape[0], -1)[k][0]!r} at sample {k}")
+            f"{name}: expected finite values, found {float(a.reshape(a.shape[0], -1)[k][0])!r} at sample {k}")
     return a
 
 

@@ -204,7 +204,7 @@ def read_recording(path: str | Path, *, Ts: float | None = 1e-3,
         if bad.any():
             k = int(np.argmax(bad))
             raise TwinInputError(
-                f"recording {path}: column {h!r} expected finite values, found {v[k]!r} in row {k + 1}")
+                f"recording {path}: column {h!r} expected finite values, found {float(v[k])!r} in row {k + 1}")
     t = cols["t"]
     dt = np.diff(t)
     if np.any(dt <= 0):

@@ -1,0 +1,78 @@
+"""Stick-slip friction that really sticks (issue 2 item 3)."""
+import dataclasses as dc
+
+import mujoco
+import numpy as np
+import pytest
+
+from twin import BenchTwin, default_params
+
+
+@pytest.fixture(scope="module")
+def twin():
+    return BenchTwin(default_params(), sensor=None)
+
+
+def _hold(twin, force, seconds=2.0):
+    """Apply a constant net force to the slave (motor holds the master) and return the
+    slave's mean velocity over the last second, m/s."""
+    st = twin._stepper
+    st.reset(0.0)
+    d = st.data
+    n = int(seconds / twin.Ts)
+    xs = np.empty(n)
+    for k in range(n):
+        d.qfrc_applied[st.ds] = force
+        st.step(0.0)
+        xs[k] = d.qpos[st.qs]
+    half = n // 2
+    return (xs[-1] - xs[half]) / ((n - half) * twin.Ts), xs
+
+
+@pytest.mark.parametrize("fraction", [0.5, 0.9, 0.98])
+def test_slave_below_breakaway_creeps_less_than_1um_per_s(twin, fraction):
+    F_s = twin.params.friction_slave.F_s_N
+    v, _ = _hold(twin, fraction * F_s)
+    assert abs(v) < 1e-6
+
+
+def test_slave_above_breakaway_slides(twin):
+    F_s = twin.params.friction_slave.F_s_N
+    v, xs = _hold(twin, 1.3 * F_s, seconds=1.0)
+    # it breaks away and moves against the hose spring: well beyond any creep
+    assert np.ptp(xs) > 50e-6
+
+
+def test_stribeck_level_drops_to_coulomb_when_sliding(twin):
+    """While sliding fast the constraint level equals F_c; stuck it is F_s."""
+    st = twin._stepper
+    p = twin.params.friction_slave
+    st.reset(0.0)
+    st.data.qvel[st.ds] = 0.0
+    st._update()
+    assert twin.model.dof_frictionloss[st.ds] == pytest.approx(p.F_s_N)
+    st.data.qvel[st.ds] = 10 * p.v_s_m_s
+    st._update()
+    assert twin.model.dof_frictionloss[st.ds] == pytest.approx(p.F_c_N, rel=1e-6)
+
+
+def test_asymmetric_friction_levels():
+    p0 = default_params()
+    p = dc.replace(p0, friction_slave=dc.replace(p0.friction_slave, dF_dir_N=10.0, F_s_N=30.0))
+    tw = BenchTwin(p, sensor=None)
+    st = tw._stepper
+    st.reset(0.0)
+    for v, expect in ((0.1, 35.0), (-0.1, 25.0)):
+        st.data.qvel[st.ds] = v
+        st._update()
+        assert tw.model.dof_frictionloss[st.ds] == pytest.approx(expect, rel=1e-6)
+
+
+def test_default_mujoco_friction_would_creep():
+    """The reason for the stiff impedance: with MuJoCo's default solimp the same held
+    slave creeps by far more than the 1 um/s bound (mujoco#3328)."""
+    p0 = default_params()
+    p = dc.replace(p0, sim=dc.replace(p0.sim, friction_solimp=0.9, friction_solref_s=0.02))
+    tw = BenchTwin(p, sensor=None)
+    v, _ = _hold(tw, 0.9 * p.friction_slave.F_s_N)
+    assert abs(v) > 5e-6
