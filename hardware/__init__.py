@@ -1,0 +1,135 @@
+"""The CANopen CiA 402 hardware adapter and a simulated drive backed by the twin.
+
+Entry point::
+
+    from hardware import open_plant
+    with open_plant(interface="virtual", twin=tw, record_dir=out) as plant:
+        trial = plant.run(u)          # u (N,) m at plant.Ts; trial.x_master, trial.x_slave
+
+``interface="virtual"`` starts one :class:`SimulatedDrive` per node on an in-process
+python-can bus, backed by ``twin``; ``interface="socketcan", channel="can0"`` talks to
+the real drives. The adapter (:mod:`hardware.adapter`) never imports the twin; this
+module does, only for the simulated drive and for the default pressure predictor
+(:func:`twin.reduced.predict_peak_pressure`).
+"""
+from __future__ import annotations
+
+import contextlib
+import uuid
+from pathlib import Path
+
+from . import cia402
+from .adapter import EDS_PATH, TIMING_MODES, CanPlant, CanTrial
+from .errors import DriveFault, DriveTimeoutError, HardwareInputError, SafetyLimitError
+from .recorder import TrialRecorder
+from .safety import SafetyLimits, SafetyReport, check_trial
+from .timing import TimingStats
+from .units import DriveUnits
+
+__all__ = ["CanPlant", "CanTrial", "DriveFault", "DriveTimeoutError", "DriveUnits", "EDS_PATH",
+           "HardwareInputError", "SafetyLimitError", "SafetyLimits", "SafetyReport",
+           "TIMING_MODES", "TimingStats", "TrialRecorder", "check_trial", "cia402",
+           "default_pressure_predictor", "open_plant"]
+
+
+def default_pressure_predictor(params, Ts: float = 1e-3):
+    """``u -> peak gauge pressure (Pa)`` from the twin's reduced two-mass model."""
+    def predict(u):
+        from twin.reduced import predict_peak_pressure   # imports python-control: lazily
+        return predict_peak_pressure(params, u, Ts)
+    return predict
+
+
+@contextlib.contextmanager
+def open_plant(interface: str = "virtual", channel: str | None = None, twin=None,
+               record_dir: Path | None = None, node_ids=(1,), *, timing: str | None = None,
+               params=None, pressure_predictor=None, drive_options: dict | None = None,
+               bitrate: int = 1000000, **plant_options):
+    """Open a CAN plant; on leaving (also on an exception) the drives are stopped safe.
+
+    Parameters
+    ----------
+    interface : str
+        ``"virtual"`` (simulated drives on an in-process bus) or a python-can interface
+        such as ``"socketcan"``.
+    channel : str, optional
+        Bus channel (``"can0"``); for ``virtual`` a fresh unique name by default.
+    twin : twin.BenchTwin, optional
+        Backs the simulated drives (default: ``BenchTwin()``); its parameters give the
+        units, limits and pressure predictor. Ignored for real interfaces except for
+        those parameters.
+    record_dir : Path, optional
+        Every trial is recorded there as ``trial_NNNN.csv``.
+    node_ids : tuple of int
+        (1,) for the bench, (1, 2, 3) for the phantom.
+    timing : str, optional
+        ``lockstep`` (default for virtual), ``realtime`` (default for real buses) or
+        ``buffered``.
+    params : twin.params.BenchParams, optional
+        Bench parameters for units/limits/pressure when no twin is given.
+    pressure_predictor : callable, optional
+        Overrides the reduced-model predictor.
+    drive_options : dict, optional
+        Extra keyword arguments of :class:`SimulatedDrive`.
+    **plant_options
+        Passed to :class:`CanPlant` (heartbeat, timeouts, buffer depth, ...).
+
+    Yields
+    ------
+    CanPlant
+        With ``.drives`` (the simulated drives, empty for real buses).
+    """
+    import canopen
+
+    if interface == "virtual":
+        if twin is None:
+            from twin import BenchTwin
+            twin = BenchTwin()
+        channel = channel or f"hydrotwin-{uuid.uuid4().hex[:8]}"
+        timing = timing or "lockstep"
+    elif channel is None:
+        raise HardwareInputError(
+            f"channel: expected a bus channel such as 'can0' for interface {interface!r}, found None")
+    else:
+        timing = timing or "realtime"
+    if params is None:
+        if twin is not None:
+            params = twin.params
+        else:
+            from twin import default_params
+            params = default_params()
+    if pressure_predictor is None:
+        pressure_predictor = default_pressure_predictor(params, params.sim.Ts_s)
+    drives = []
+    network = canopen.Network()
+    plant = None
+    try:
+        if interface == "virtual":
+            from .sim_drive import SimulatedDrive
+            for nid in node_ids:
+                drives.append(SimulatedDrive(twin, node_id=nid, channel=channel,
+                                             interface="virtual", **(drive_options or {})))
+            network.connect(interface="virtual", channel=channel)
+
+            def before_trial(u0):
+                for d, x0 in zip(drives, u0):
+                    d.reset_to_rest(float(x0))
+            plant_options.setdefault("before_trial", before_trial)
+        else:
+            network.connect(interface=interface, channel=channel, bitrate=bitrate)
+        plant = CanPlant(network, node_ids=node_ids, Ts=params.sim.Ts_s,
+                         units=DriveUnits.from_motor(params.motor),
+                         limits=SafetyLimits.from_params(params),
+                         pressure_predictor=pressure_predictor, record_dir=record_dir,
+                         timing=timing, **plant_options)
+        plant.drives = drives
+        plant.start()
+        with plant:
+            yield plant
+    finally:
+        try:
+            network.disconnect()
+        except Exception:
+            pass
+        for d in drives:
+            d.close()

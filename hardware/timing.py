@@ -1,0 +1,102 @@
+"""Setpoint timing of a trial: rate, jitter, late and missed frames, lost replies.
+
+A PC is not a real-time system: the adapter stamps every SYNC (or buffered setpoint) it
+sends with ``time.perf_counter`` and every reply it receives, and reports how far the
+sending deviated from the ideal 1 kHz grid. In ``realtime`` timing the ideal grid is
+t_0 + k Ts; a frame is *late* if it left more than ``late_fraction`` Ts after its slot
+and *missed* if more than one whole period late (the drive ran that cycle without a
+new setpoint). In ``lockstep`` timing there is no grid (the simulated drive runs on
+SYNC as fast as the bus allows), so only rate and period spread are meaningful.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class TimingStats:
+    """Timing figures of one trial (s unless stated).
+
+    Attributes
+    ----------
+    mode : str                 ``lockstep``, ``realtime`` or ``buffered``
+    n_frames : int             setpoint frames sent
+    rate_hz : float            achieved setpoint rate (frames / wall time)
+    period_mean_s, period_std_s, period_max_s : float   spacing of frames sent
+    jitter_rms_s, jitter_max_s : float   deviation of the send time from the ideal grid
+                               (realtime: t_0 + k Ts; else: from the mean period)
+    late : int                 frames more than ``late_fraction`` Ts behind their slot
+    missed : int               frames more than one Ts behind (a drive cycle without setpoint)
+    lost_replies : int         samples whose TPDOs never arrived
+    underruns : int            drive cycles without a new setpoint (drive counter 0x2103)
+    latency_mean_s, latency_max_s : float   send -> reply round trip
+    """
+
+    mode: str
+    n_frames: int
+    rate_hz: float
+    period_mean_s: float
+    period_std_s: float
+    period_max_s: float
+    jitter_rms_s: float
+    jitter_max_s: float
+    late: int
+    missed: int
+    lost_replies: int = 0
+    underruns: int = 0
+    latency_mean_s: float = float("nan")
+    latency_max_s: float = float("nan")
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_stamps(cls, mode: str, t_send: np.ndarray, Ts: float, *, t_rx=None,
+                    lost_replies: int = 0, underruns: int = 0,
+                    late_fraction: float = 0.5) -> "TimingStats":
+        """Figures from the send stamps ``t_send`` (N,) s and reply stamps ``t_rx``
+        (N,) s, NaN where no reply came."""
+        t = np.asarray(t_send, dtype=float)
+        t = t[np.isfinite(t)]
+        n = len(t)
+        if n < 2:
+            return cls(mode, n, float("nan"), *(float("nan"),) * 5, 0, 0, lost_replies, underruns)
+        dt = np.diff(t)
+        rate = (n - 1) / (t[-1] - t[0])
+        if mode == "realtime":
+            dev = t - (t[0] + np.arange(n) * Ts)
+        else:
+            dev = t - (t[0] + np.arange(n) * float(np.mean(dt)))
+        late = int(np.sum(dev > late_fraction * Ts)) if mode == "realtime" else 0
+        missed = int(np.sum(dev > Ts)) if mode == "realtime" else 0
+        lat_mean = lat_max = float("nan")
+        if t_rx is not None:
+            ts = np.asarray(t_send, dtype=float)
+            tr = np.asarray(t_rx, dtype=float)
+            ok = np.isfinite(ts) & np.isfinite(tr)
+            if ok.any():
+                lat = tr[ok] - ts[ok]
+                lat_mean, lat_max = float(np.mean(lat)), float(np.max(lat))
+        return cls(mode, n, float(rate), float(np.mean(dt)), float(np.std(dt)), float(np.max(dt)),
+                   float(np.sqrt(np.mean((dev - np.mean(dev)) ** 2))) if mode != "realtime"
+                   else float(np.sqrt(np.mean(dev ** 2))),
+                   float(np.max(np.abs(dev))), late, missed, int(lost_replies), int(underruns),
+                   lat_mean, lat_max)
+
+    def summary(self) -> str:
+        us = 1e6
+        lines = [
+            f"timing ({self.mode}): {self.n_frames} frames at {self.rate_hz:.0f} Hz achieved",
+            f"  period: mean {self.period_mean_s * us:.1f} us, std {self.period_std_s * us:.1f} us, "
+            f"max {self.period_max_s * us:.1f} us",
+            f"  jitter vs grid: rms {self.jitter_rms_s * us:.1f} us, max {self.jitter_max_s * us:.1f} us",
+            f"  late {self.late}, missed {self.missed}, lost replies {self.lost_replies}, "
+            f"drive underruns {self.underruns}",
+        ]
+        if np.isfinite(self.latency_mean_s):
+            lines.append(f"  round trip: mean {self.latency_mean_s * us:.1f} us, "
+                         f"max {self.latency_max_s * us:.1f} us")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        return {k: v for k, v in self.__dict__.items()}
