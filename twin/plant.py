@@ -85,6 +85,12 @@ class _Stepper:
         self.ten_A = np.array(bm.tendons_A)
         self.ten_B = np.array(bm.tendons_B)
         self.ten_load = int(bm.model.tendon("load").id)
+        # fixed tendons of slide joints: ten_length = ten_J @ qpos (constant Jacobian)
+        m = bm.model
+        self.ten_J = np.zeros((m.ntendon, m.nq))
+        for t in range(m.ntendon):
+            for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t]):
+                self.ten_J[t, m.jnt_qposadr[m.wrap_objid[w]]] += m.wrap_prm[w]
 
     def reset(self, x0: float) -> None:
         m, d = self.model, self.data
@@ -123,18 +129,28 @@ class _Stepper:
     def run(self, u: np.ndarray):
         """Run a whole setpoint trajectory; return the per-sample records.
 
-        The loop body is :meth:`step` inlined (it runs a million times per sweep).
-        Returns qpos (N, nq), ten_length (N, ntendon), qfrc_constraint (N, nv) and
-        qvel (N, nv), each sampled at t_k before u[k] acts.
+        The loop body is :meth:`step` inlined (it runs a million times per sweep) and
+        records as little as it can: qpos, and the friction constraint force and the
+        velocity of the two pistons. Fixed-tendon lengths are linear in qpos and are
+        computed after the loop.
+
+        Returns
+        -------
+        Q : ndarray, shape (N, nq)
+        TL : ndarray, shape (N, ntendon)
+        FR : ndarray, shape (N, 2)   friction constraint force on master, slave, N
+        V : ndarray, shape (N, 2)    velocity of master, slave, m/s
+        (each sampled at t_k before u[k] acts)
         """
         m, d = self.model, self.data
         u_eff = self.path.apply(u)
         N = len(u)
         Q = np.empty((N, m.nq))
-        TL = np.empty((N, m.ntendon))
-        FR = np.empty((N, m.nv))
-        V = np.empty((N, m.nv))
-        qpos, qvel, ten, qfc, ctrl = d.qpos, d.qvel, d.ten_length, d.qfrc_constraint, d.ctrl
+        FRm = np.empty(N)
+        FRs = np.empty(N)
+        Vm = np.empty(N)
+        Vs = np.empty(N)
+        qpos, qvel, qfc, ctrl = d.qpos, d.qvel, d.qfrc_constraint, d.ctrl
         qfa = d.qfrc_applied
         fl = m.dof_frictionloss
         dm, ds, qm, qs, sub = self.dm, self.ds, self.qm, self.qs, self.substeps
@@ -143,21 +159,25 @@ class _Stepper:
         exp, step = math.exp, mujoco.mj_step
         for k in range(N):
             Q[k] = qpos
-            TL[k] = ten
-            FR[k] = qfc
-            V[k] = qvel
+            FRm[k] = qfc[dm]
+            FRs[k] = qfc[ds]
+            vm = qvel[dm]
+            v = qvel[ds]
+            Vm[k] = vm
+            Vs[k] = v
             ctrl[0] = u_eff[k]
             for _ in range(sub):
-                v = qvel[dm]
-                c = Fcm + hdm if v > 0 else Fcm - hdm
-                fl[dm] = c + (Fsm - c) * exp(-(v * ivm) ** 2)
-                v = qvel[ds]
+                c = Fcm + hdm if vm > 0 else Fcm - hdm
+                fl[dm] = c + (Fsm - c) * exp(-(vm * ivm) ** 2)
                 c = Fcs + hds if v > 0 else Fcs - hds
                 fl[ds] = c + (Fss - c) * exp(-(v * ivs) ** 2)
                 if res is not None:
-                    qfa[ds] = res(qpos[qm], qpos[qs], qvel[dm], v)
+                    qfa[ds] = res(qpos[qm], qpos[qs], vm, v)
                 step(m, d)
-        return Q, TL, FR, V
+                vm = qvel[dm]
+                v = qvel[ds]
+        TL = Q @ self.ten_J.T
+        return Q, TL, np.column_stack([FRm, FRs]), np.column_stack([Vm, Vs])
 
 
 class SetpointPath:
@@ -325,8 +345,7 @@ class BenchTwin:
         t0 = time.perf_counter()
         Q, TL, FR, V = st.run(u)
         wall = time.perf_counter() - t0
-        return self._make_trial(u, Q, TL, FR[:, [st.dm, st.ds]], V[:, [st.dm, st.ds]], wall,
-                                rng or self.rng)
+        return self._make_trial(u, Q, TL, FR, V, wall, rng or self.rng)
 
     def _make_trial(self, u, Q, TL, FR, V, wall, rng) -> Trial:
         st, bm, p = self._stepper, self.bm, self.params
