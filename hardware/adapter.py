@@ -398,6 +398,8 @@ class CanPlant:
                 if st in (sm.FAULT, sm.FAULT_REACTION_ACTIVE):
                     self._wait_state(nid, (sm.FAULT,))
                     self.command(nid, "fault_reset", sm.SWITCH_ON_DISABLED)
+                if st in (sm.READY_TO_SWITCH_ON, sm.SWITCHED_ON):
+                    self.command(nid, "disable_voltage", sm.SWITCH_ON_DISABLED)
                 result[nid] = self.state(nid)
             except Exception as exc:  # the node may be gone: stop it by NMT
                 try:
@@ -467,8 +469,12 @@ class CanPlant:
                     indent=1, default=float))
             raise
         self._prepare(U[0])
-        for nid in self.node_ids:
-            self.enable(nid)
+        try:
+            for nid in self.node_ids:
+                self.enable(nid)
+        except BaseException as exc:
+            self.quick_stop(reason=f"enable failed: {exc}")
+            raise
         try:
             trial = self._cyclic(U, rec_path, reports)
         except BaseException as exc:
@@ -662,7 +668,13 @@ class CanPlant:
         underruns = 0
         for nid in self.node_ids:
             try:
-                underruns += int(self.nodes[nid].sdo[0x2103].raw)
+                n_under = int(self.nodes[nid].sdo[0x2103].raw)
+                if mode == "buffered":
+                    # the drive's clock kept ticking on an empty buffer between the last
+                    # setpoint and the stop: those ticks are after the trial, not in it
+                    ticks = int(self.nodes[nid].sdo[0x2102].raw)
+                    n_under -= (ticks - N) & 0xFFFF
+                underruns += max(n_under, 0)
             except Exception:
                 pass
         timing = TimingStats.from_stamps(mode, t_send, self.Ts, t_rx=t_rx, lost_replies=lost,

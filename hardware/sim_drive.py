@@ -137,8 +137,8 @@ class SimulatedDrive:
         self._clock_thread = None
         self._clock_stop = threading.Event()
         self.reset_to_rest(x0)
-        self._state = sm.NOT_READY_TO_SWITCH_ON
-        self._transition(sm.SWITCH_ON_DISABLED, 1)
+        self._transition(sm.NOT_READY_TO_SWITCH_ON, 0)      # power on
+        self._transition(sm.SWITCH_ON_DISABLED, 1)          # self test passed
         self._maps_dirty = True
         self._rpdo_cob = None
         self.network.subscribe(0x80, self._on_sync)
@@ -307,7 +307,8 @@ class SimulatedDrive:
             step = sm.next_state(self._state, cmd)
             if step is None:
                 return
-            if self._state == sm.READY_TO_SWITCH_ON and self.refuse_enable:
+            if (self._state == sm.READY_TO_SWITCH_ON and self.refuse_enable
+                    and cmd in ("switch_on", "enable_operation")):
                 return                      # e.g. no DC-link voltage: stays put
             new, number = step
             if cmd == "enable_operation" and self._state == sm.READY_TO_SWITCH_ON:

@@ -64,11 +64,15 @@ class DriveUnits:
 
     def to_increments(self, x_m):
         """Metres to the nearest increment (int, or int64 array)."""
+        if isinstance(x_m, float):
+            return int(round(x_m / self.m_per_increment)) * self.sign
         q = np.rint(np.asarray(x_m, dtype=float) / self.m_per_increment) * self.sign
         return int(q) if q.ndim == 0 else q.astype(np.int64)
 
     def to_m(self, inc):
         """Increments to metres (float, or float array)."""
+        if isinstance(inc, int):
+            return inc * self.m_per_increment * self.sign
         x = np.asarray(inc, dtype=float) * self.m_per_increment * self.sign
         return float(x) if x.ndim == 0 else x
 
