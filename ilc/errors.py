@@ -1,0 +1,83 @@
+"""Exception classes and input checks of :mod:`ilc`.
+
+Every public entry point rejects bad input with :class:`ILCInputError` (a
+``ValueError``), whose message names the argument, what was expected and what was found.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class ILCInputError(ValueError):
+    """An argument given to an ILC law, model or learner is malformed or out of range."""
+
+
+class ILCDivergenceError(RuntimeError):
+    """Learning diverged and no usable input is left (raised only when asked to)."""
+
+
+def check_signal(name: str, x, *, n: int | None = None, min_len: int = 2) -> np.ndarray:
+    """Return ``x`` as a 1-D float array (time on axis 0), or raise naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the message.
+    x : array_like, shape (N,)
+        Samples at the control period.
+    n : int, optional
+        Required length.
+    min_len : int
+        Minimum length.
+    """
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ILCInputError(f"{name}: expected a 1-D array of numbers, found {type(x).__name__}") from None
+    if a.ndim != 1:
+        raise ILCInputError(f"{name}: expected a 1-D array with time on axis 0, found shape {a.shape}")
+    if n is not None and a.shape[0] != n:
+        raise ILCInputError(f"{name}: expected {n} samples, found {a.shape[0]}")
+    if a.shape[0] < min_len:
+        raise ILCInputError(f"{name}: expected at least {min_len} samples, found {a.shape[0]}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ILCInputError(f"{name}: expected finite values, found {a[k]!r} at sample {k}")
+    return a
+
+
+def check_number(name: str, value, *, lo: float | None = None, hi: float | None = None,
+                 lo_open: bool = False, unit: str = "") -> float:
+    """Return ``value`` as a finite float within the given bounds, else raise."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ILCInputError(f"{name}: expected a number, found {value!r}") from None
+    ok = np.isfinite(v)
+    if ok and lo is not None:
+        ok = v > lo if lo_open else v >= lo
+    if ok and hi is not None:
+        ok = v <= hi
+    if not ok:
+        parts = []
+        if lo is not None:
+            parts.append(f"{'>' if lo_open else '>='} {lo:g}")
+        if hi is not None:
+            parts.append(f"<= {hi:g}")
+        rng = " and ".join(parts)
+        raise ILCInputError(f"{name}: expected a finite value {rng} {unit}".rstrip().replace("  ", " ")
+                            + f", found {value!r}")
+    return v
+
+
+def check_int(name: str, value, *, lo: int = 0) -> int:
+    """Return ``value`` as an int >= ``lo``, else raise."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise ILCInputError(f"{name}: expected an integer >= {lo}, found {value!r}")
+    if value < lo:
+        raise ILCInputError(f"{name}: expected an integer >= {lo}, found {value!r}")
+    return int(value)
