@@ -588,7 +588,7 @@ class CanPlant:
                         rx.sw[k], rx.pos[k], rx.ym[k], rx.ys[k] = held[nid]
                     rows.append((U[k, j], rx.ym[k] * 1e-9, rx.ys[k] * 1e-9,
                                  self.units.to_m(int(rx.pos[k])), int(rx.sw[k]),
-                                 rx.t_rx[k] - t0, int(ok)))
+                                 rx.t_rx[k] - t0 if ok else -1.0, int(ok)))
                 if ok_all:
                     lost_run = 0
                 else:

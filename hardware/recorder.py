@@ -5,9 +5,11 @@ rows (default 20, i.e. every 20 ms at 1 kHz) and on close, so a crash of the cal
 the adapter or of the process keeps everything up to the last block; ``fsync=True``
 also survives a power cut. Columns: ``t,u,x_master,x_slave`` (SI: s, m) for the first
 node, then ``x_motor`` (the drive's 0x6064, m), ``statusword``, ``t_sync`` (wall time
-the SYNC left, s from the trial start), ``t_rx`` (wall time the reply arrived) and
-``valid`` (1 if all TPDOs of the sample arrived). Further nodes append the same
-columns suffixed ``_<node_id>``. Incomplete samples carry NaN and ``valid`` 0.
+the SYNC left, s from the trial start), ``t_rx`` (wall time the reply arrived, -1 if
+none came) and ``valid`` (1 if all TPDOs of the sample arrived). Further nodes append
+the same columns suffixed ``_<node_id>``. A sample whose TPDOs were lost repeats the
+last valid values with ``valid`` 0, so every row stays finite for
+:func:`twin.read_recording`.
 """
 from __future__ import annotations
 
