@@ -220,7 +220,8 @@ def check_convergence(law, model=None, *, N: int | None = None, w=None, G_w=None
     law : ILCLaw
         Has ``lifted(N)`` and ``frequency_response(w)``.
     model : LiftedModel, optional
-        Lifted test: ||I - T_r L||_2 < 1 over ``N`` samples (default the model's N).
+        Lifted test: ||I - T_r L||_2 < 1 over ``N`` samples (default the model's N), on
+        the reachable error subspace range(T_r) (the rest cannot change).
     w, G_w : array_like, optional
         Frequency test: angular frequencies (rad/sample) and the plant's complex
         frequency response there (e.g. measured); checks max |Q(1 - G L)| < 1.
@@ -234,7 +235,13 @@ def check_convergence(law, model=None, *, N: int | None = None, w=None, G_w=None
         if n > 3000:
             raise ILCInputError(f"N: expected at most 3000 samples for the lifted test, found {n}")
         sub = LiftedModel(model.h[:n], dc_gain=model.dc_gain, rest_start=model.rest_start)
-        M = np.eye(n) - sub.dense() @ law.lifted(n)
+        T = sub.dense()
+        M = np.eye(n) - T @ law.lifted(n)
+        # e_{j+1} - e_j lies in range(T): the part of e outside it (e.g. the sample that no
+        # input reaches) stays constant, so judge convergence on the reachable subspace
+        U, sv, _ = np.linalg.svd(T)
+        Ur = U[:, sv > 1e-9 * sv[0]]
+        M = Ur.T @ M @ Ur
         return ConvergenceReport(monotonic=bool(np.linalg.norm(M, 2) < 1),
                                  norm=float(np.linalg.norm(M, 2)),
                                  spectral_radius=float(np.max(np.abs(np.linalg.eigvals(M)))),
