@@ -111,6 +111,38 @@ def grid_residual(corners: np.ndarray, board: Board) -> float:
     return float(np.max(np.linalg.norm(A @ coef - corners, axis=1)))
 
 
+def lattice_check(img: np.ndarray, corners: np.ndarray, board: Board) -> float:
+    """Worst X-junction score of the corners, in [-1, 1]; near 1 on a clean true board, above -0.1 on the OpenCV sample photographs (glare), -0.45 or less for a grid shifted by one tile.
+
+    At every inner corner the four tiles around it must form an X: the two diagonal
+    pairs each of one colour, the pairs of opposite colour, with the sign of the
+    contrast alternating with the parity of the corner (as on a chessboard). A corner
+    grid shifted by one tile (the tracker following the wrong lattice) puts its outer
+    row on the quiet zone, which fails this test.
+    """
+    c = corners.reshape(board.rows, board.cols, 2)
+    a = np.gradient(c, axis=1)   # along a row, px per corner
+    b = np.gradient(c, axis=0)   # across rows
+    h, w = img.shape
+    f = img.astype(np.float32)
+
+    def sample(p):
+        x = np.clip(np.rint(p[..., 0]).astype(int), 1, w - 2)
+        y = np.clip(np.rint(p[..., 1]).astype(int), 1, h - 2)
+        return (f[y, x] + f[y - 1, x] + f[y + 1, x] + f[y, x - 1] + f[y, x + 1]) / 5.0
+
+    k = 0.35
+    pp, mm = sample(c + k * (a + b)), sample(c - k * (a + b))
+    pm, mp = sample(c + k * (a - b)), sample(c - k * (a - b))
+    contrast = 0.5 * (pp + mm - pm - mp)
+    span = np.maximum.reduce([pp, mm, pm, mp]) - np.minimum.reduce([pp, mm, pm, mp])
+    span = np.maximum(span, 0.05 * (float(np.percentile(f, 99) - np.percentile(f, 1)) + 1.0))
+    parity = np.where((np.add.outer(np.arange(board.rows), np.arange(board.cols)) % 2) == 0, 1.0, -1.0)
+    sgn = np.sign(np.median(contrast * parity)) or 1.0
+    score = (sgn * parity * contrast - np.abs(pp - mm) / 2 - np.abs(pm - mp) / 2) / span
+    return float(np.min(score))
+
+
 @dataclass
 class ChessboardDetector:
     """Find and refine the inner corners of a chessboard.
@@ -133,6 +165,7 @@ class ChessboardDetector:
     coarse_px: int = 820
     subpix_half_px: int | None = None
     max_grid_residual: float = 0.2
+    min_lattice_score: float = -0.25
 
     def __post_init__(self):
         if not isinstance(self.board, Board):
@@ -205,6 +238,11 @@ class ChessboardDetector:
         if not np.isfinite(res) or res > tol:
             return Detection(False, reason=f"corners fail the grid check (residual {res:.2f} px > "
                                            f"{tol:.2f} px)", method=method, grid_residual_px=res)
+        lat = lattice_check(img, c, self.board)
+        if lat < self.min_lattice_score:
+            return Detection(False, reason=f"corners are not all chessboard X-junctions (score {lat:.2f} "
+                                           f"< {self.min_lattice_score:.2f}; e.g. a grid shifted by a tile)",
+                             method=method, grid_residual_px=res)
         c = canonical_order(img, c, self.board)
         return Detection(True, c, "", method, res)
 
@@ -215,8 +253,9 @@ class ChessboardDetector:
             # the board must be where we looked: reject a refinement that wandered
             moved = np.linalg.norm(det.corners - hint, axis=1)
             moved_rev = np.linalg.norm(det.corners[::-1] - hint, axis=1)
-            if min(moved.max(), moved_rev.max()) > 0.4 * sp:
-                return Detection(False, reason="corners moved more than 0.4 spacing", method="track")
+            if min(moved.max(), moved_rev.max()) > 0.3 * sp:
+                return Detection(False, reason="corners moved more than 0.3 spacing from the "
+                                               "prediction", method="track")
         return det
 
     def _find(self, img, x0=0, y0=0) -> tuple[np.ndarray | None, str]:

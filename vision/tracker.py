@@ -10,7 +10,6 @@ raises and never reports a wrong pose.
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
