@@ -1,0 +1,30 @@
+"""ILC on the 10 m twin: the divergence guard and the paper's shift tuning."""
+import numpy as np
+import pytest
+
+import ilc
+from twin import BenchTwin, default_params, trajectories
+
+
+@pytest.fixture(scope="module")
+def twin10():
+    return BenchTwin(default_params().with_hose(length_m=10.0, segments=3), seed=0)
+
+
+def test_divergence_guard_stops_unstable_p_ilc(twin10):
+    y_d = trajectories.breathing(period_s=5.0)
+    res = ilc.learn(twin10, y_d, ilc.PILC(kP=1.0, d=0), iterations=25)
+    assert res.stopped, res.reason
+    assert res.iterations < 25
+    assert res.best_iteration == int(np.argmin(res.e_max))
+    assert res.e_max[res.best_iteration] < res.e_max[-1]      # it kept the best, not the last
+    np.testing.assert_array_equal(res.u_learned, res.u[res.best_iteration])
+
+
+def test_shift_tuning_finds_quarter_period_of_hose_mode(twin10):
+    y_d = trajectories.breathing(period_s=5.0)
+    tun = ilc.tune_shift(twin10, y_d, kP=0.5, iterations=6)
+    # the 10 m hose mode of the twin is ~2.6-2.9 Hz (T ~ 0.35-0.39 s): d ~ 85-100 samples
+    assert 2.0 < tun.frequency_hz < 3.5, tun.summary()
+    assert tun.d == round(tun.T_s / 4e-3)
+    assert "d = T/(4 Ts)" in tun.summary()
