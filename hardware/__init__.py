@@ -106,9 +106,13 @@ def open_plant(interface: str = "virtual", channel: str | None = None, twin=None
     try:
         if interface == "virtual":
             from .sim_drive import SimulatedDrive
-            for nid in node_ids:
-                drives.append(SimulatedDrive(twin, node_id=nid, channel=channel,
-                                             interface="virtual", **(drive_options or {})))
+            for j, nid in enumerate(node_ids):
+                # one model per drive: the twin keeps the Stribeck friction level in the
+                # MjModel, so sessions stepping concurrently on one model would interfere
+                tw_j = twin if j == 0 else type(twin)(twin.params, sensor=twin.sensor, seed=nid)
+                drives.append(SimulatedDrive(tw_j, node_id=nid, channel=channel,
+                                             interface="virtual", seed=nid,
+                                             **(drive_options or {})))
             network.connect(interface="virtual", channel=channel)
 
             def before_trial(u0):

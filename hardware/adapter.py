@@ -608,8 +608,9 @@ class CanPlant:
                 k_sent = D
                 self._wait_k = 0
                 self._event.clear()
-                for nid in self.node_ids:     # bit 4: start the buffered motion
-                    self.nodes[nid].sdo[0x6040].raw = cw | 0x10
+                cw |= 0x10                    # bit 4 "enable ip mode": start the motion
+                for nid in self.node_ids:
+                    self.nodes[nid].sdo[0x6040].raw = cw
                 last_progress = time.perf_counter()
                 while written < N:
                     got = self._event.wait(self.reply_timeout_s)
@@ -628,7 +629,7 @@ class CanPlant:
                         k_sent += 1
                     self._wait_k = c + 1
                 for nid in self.node_ids:
-                    self.nodes[nid].sdo[0x6040].raw = cw
+                    self.nodes[nid].sdo[0x6040].raw = sm.CW_ENABLE_OPERATION
             else:
                 spin_until = None
                 for k in range(N):
@@ -677,8 +678,19 @@ class CanPlant:
                 underruns += max(n_under, 0)
             except Exception:
                 pass
-        timing = TimingStats.from_stamps(mode, t_send, self.Ts, t_rx=t_rx, lost_replies=lost,
-                                         underruns=underruns)
+        if mode == "buffered":
+            # the drive's clock as seen by the PC; 'latency' is the lead of each setpoint:
+            # setpoint k was needed at tick k (sample k's reply) and sent at t_send[k]
+            timing = TimingStats.from_stamps(mode, t_rx, self.Ts, lost_replies=lost,
+                                             underruns=underruns)
+            lead = t_rx - t_send
+            timing.extra["lead_min_s"] = float(np.nanmin(lead)) if np.isfinite(lead).any() \
+                else float("nan")
+            timing.latency_mean_s = float(np.nanmean(lead))
+            timing.latency_max_s = float(np.nanmax(lead))
+        else:
+            timing = TimingStats.from_stamps(mode, t_send, self.Ts, t_rx=t_rx,
+                                             lost_replies=lost, underruns=underruns)
 
         def col(f):
             a = np.column_stack([f(r) for r in rxs])

@@ -372,6 +372,8 @@ class SimulatedDrive:
         with self.lock:
             if self.node.nmt.state != "OPERATIONAL":
                 return
+            if self._maps_dirty:
+                self._rebuild_maps()
             values = self._rmap.struct.unpack(bytes(data[:self._rmap.struct.size]))
             for (index, sub), value in zip(self._rmap.fields, values):
                 if index == 0x607A:

@@ -5,8 +5,12 @@ sends with ``time.perf_counter`` and every reply it receives, and reports how fa
 sending deviated from the ideal 1 kHz grid. In ``realtime`` timing the ideal grid is
 t_0 + k Ts; a frame is *late* if it left more than ``late_fraction`` Ts after its slot
 and *missed* if more than one whole period late (the drive ran that cycle without a
-new setpoint). In ``lockstep`` timing there is no grid (the simulated drive runs on
-SYNC as fast as the bus allows), so only rate and period spread are meaningful.
+new setpoint). In ``buffered`` timing the stamps are the arrivals of the drive's
+replies, i.e. the drive's own 1 kHz clock as the PC sees it, and the round trip is the
+*lead*: how long before it was needed each setpoint was sent (its minimum is the margin
+the buffer had left). In ``lockstep`` timing there is no grid (the simulated drive
+runs on SYNC as fast as the bus allows): the jitter figures are the spread of the period
+around its mean.
 """
 from __future__ import annotations
 
@@ -63,12 +67,12 @@ class TimingStats:
             return cls(mode, n, float("nan"), *(float("nan"),) * 5, 0, 0, lost_replies, underruns)
         dt = np.diff(t)
         rate = (n - 1) / (t[-1] - t[0])
-        if mode == "realtime":
-            dev = t - (t[0] + np.arange(n) * Ts)
+        if mode == "lockstep":
+            dev = dt - float(np.mean(dt))          # no grid: spread of the period
         else:
-            dev = t - (t[0] + np.arange(n) * float(np.mean(dt)))
-        late = int(np.sum(dev > late_fraction * Ts)) if mode == "realtime" else 0
-        missed = int(np.sum(dev > Ts)) if mode == "realtime" else 0
+            dev = t - (t[0] + np.arange(n) * Ts)
+        late = int(np.sum(dev > late_fraction * Ts)) if mode != "lockstep" else 0
+        missed = int(np.sum(dev > Ts)) if mode != "lockstep" else 0
         lat_mean = lat_max = float("nan")
         if t_rx is not None:
             ts = np.asarray(t_send, dtype=float)
@@ -78,10 +82,8 @@ class TimingStats:
                 lat = tr[ok] - ts[ok]
                 lat_mean, lat_max = float(np.mean(lat)), float(np.max(lat))
         return cls(mode, n, float(rate), float(np.mean(dt)), float(np.std(dt)), float(np.max(dt)),
-                   float(np.sqrt(np.mean((dev - np.mean(dev)) ** 2))) if mode != "realtime"
-                   else float(np.sqrt(np.mean(dev ** 2))),
-                   float(np.max(np.abs(dev))), late, missed, int(lost_replies), int(underruns),
-                   lat_mean, lat_max)
+                   float(np.sqrt(np.mean(dev ** 2))), float(np.max(np.abs(dev))), late, missed,
+                   int(lost_replies), int(underruns), lat_mean, lat_max)
 
     def summary(self) -> str:
         us = 1e6
@@ -93,7 +95,10 @@ class TimingStats:
             f"  late {self.late}, missed {self.missed}, lost replies {self.lost_replies}, "
             f"drive underruns {self.underruns}",
         ]
-        if np.isfinite(self.latency_mean_s):
+        if self.mode == "buffered" and "lead_min_s" in self.extra:
+            lines.append(f"  setpoint lead: min {self.extra['lead_min_s'] * us:.0f} us, "
+                         f"mean {self.latency_mean_s * us:.0f} us (buffer margin)")
+        elif np.isfinite(self.latency_mean_s):
             lines.append(f"  round trip: mean {self.latency_mean_s * us:.1f} us, "
                          f"max {self.latency_max_s * us:.1f} us")
         return "\n".join(lines)
