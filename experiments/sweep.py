@@ -109,7 +109,13 @@ def run_sweep(configs: list[dict], out_path, *, workers: int = 2, scheduler: str
     t0 = time.perf_counter()
     out_path = pathlib.Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    done = {r["key"]: r for r in read_results(out_path) if "key" in r}
+    done = {r["key"]: r for r in read_results(out_path) if "key" in r and "e_max_m" in r}
+    if out_path.is_file() and out_path.stat().st_size:
+        with out_path.open("rb") as fh:           # a line cut by an interruption: end it
+            fh.seek(-1, 2)
+            if fh.read(1) != b"\n":
+                with out_path.open("a") as fa:
+                    fa.write("\n")
     todo = [c for c in configs if c["key"] not in done]
     rows = [done[c["key"]] for c in configs if c["key"] in done]
     bar = None

@@ -1,0 +1,68 @@
+"""hydrotwin learn: JSON contract, save/load/replay, plot, CAN option, bad input."""
+import json
+
+import numpy as np
+import pytest
+
+from experiments import learn_cli
+from experiments.cli import main
+
+FAST = ["--hose-length", "5", "--period", "2", "--amplitude-mm", "5"]
+
+
+def run_json(capsys, argv):
+    rc = main(argv)
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert len(lines) == 1
+    return json.loads(lines[0])
+
+
+def test_learn_json_save_replay_plot(tmp_path, capsys):
+    save = tmp_path / "u.npz"
+    png = tmp_path / "learn.png"
+    d = run_json(capsys, ["learn", *FAST, "--law", "combined", "--iterations", "3", "--replay", "2",
+                          "--save", str(save), "--plot", str(png), "--json"])
+    assert len(d["e_max_m"]) == 4 and all(np.isfinite(d["e_max_m"]))
+    assert len(d["replay_e_max_m"]) == 2
+    assert "iterations_to_100um" in d and d["law"] == "combined"
+    assert save.is_file() and png.stat().st_size > 1000
+    d2 = run_json(capsys, ["learn", *FAST, "--load", str(save), "--replay", "1", "--json"])
+    # the saved input replays to the error of the best iteration (other noise draw)
+    best = min(d["e_max_m"])
+    assert d2["replay_e_max_m"][0] == pytest.approx(best, rel=0.3)
+
+
+@pytest.mark.parametrize("law", ["p", "d", "pd", "inversion", "norm-optimal"])
+def test_every_law_runs(capsys, law):
+    d = run_json(capsys, ["learn", *FAST, "--law", law, "--iterations", "1", "--json"])
+    assert len(d["e_max_m"]) >= 1
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--kP", "0"], "kP"), (["--kP", "-1"], "kP"), (["--d", "-1"], "d"), (["--sigma", "0"], "sigma"),
+    (["--amplitude-mm", "300"], "stroke"), (["--kP", "nan"], "kP"),
+])
+def test_bad_input_is_a_clear_error(capsys, argv, match):
+    rc = main(["learn", *FAST, "--law", "pd", "--iterations", "1", *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and match in err
+
+
+def test_can_plant_without_hardware_says_so(capsys, monkeypatch):
+    import builtins
+    real = builtins.__import__
+
+    def fake(name, *a, **k):
+        if name == "hardware":
+            raise ImportError("No module named 'hardware.open_plant'")
+        return real(name, *a, **k)
+    monkeypatch.setattr(builtins, "__import__", fake)
+    rc = main(["learn", *FAST, "--plant", "can", "--iterations", "1"])
+    assert rc == 2 and "hardware.open_plant" in capsys.readouterr().err
+
+
+def test_demo_writes_figure(tmp_path):
+    lines = learn_cli.demo(tmp_path)
+    assert any("um" in ln for ln in lines) and list(tmp_path.glob("*.png"))
