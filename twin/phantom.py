@@ -80,10 +80,32 @@ class PhantomModel:
     A_h: float
     arm_R: np.ndarray
     """rotation of each cylinder base frame, shape (3, 3, 3)"""
+    rig_names: object = None
+    """:class:`twin.cameras.RigNames` if the stereo pair was added"""
 
 
-def build_spec(params: BenchParams, geometry: PhantomGeometry) -> tuple[mujoco.MjSpec, list]:
-    """The phantom as an editable :class:`mujoco.MjSpec` with its three hose chains."""
+def default_rig(geometry: PhantomGeometry | None = None, binning: int = 1):
+    """The stereo pair behind the phantom, looking along +x at the marker at rest.
+
+    Both cameras stand 0.35 m from the marker centre, 90 deg apart in the horizontal
+    plane, clear of the three cylinders (which converge on A from 50 deg off the axis).
+    """
+    from .cameras import StereoRig
+    g = geometry or PhantomGeometry()
+    C = (-g.a0_m - g.marker_offset_m, 0.0, 0.0)
+    rig = StereoRig(distance_m=0.35, angle_deg=90.0, target_m=C, facing=(-1.0, 0.0, 0.0),
+                    up=(0.0, 0.0, 1.0))
+    return rig.binned(binning) if binning > 1 else rig
+
+
+def build_spec(params: BenchParams, geometry: PhantomGeometry, load: bool = True,
+               cameras=None) -> tuple[mujoco.MjSpec, list]:
+    """The phantom as an editable :class:`mujoco.MjSpec` with its three hose chains.
+
+    ``cameras``: None, or a :class:`twin.cameras.StereoRig`; then the rendered stereo
+    pair and the chessboard of :mod:`twin.cameras` replace the drawn marker (names in
+    ``spec.rig_names``).
+    """
     p = params.validate()
     g = geometry
     spec = mujoco.MjSpec.from_file(str(PHANTOM_XML))
@@ -93,7 +115,7 @@ def build_spec(params: BenchParams, geometry: PhantomGeometry) -> tuple[mujoco.M
     spec.geom("rod_end_ball").pos = [-g.a0_m, 0, 0]
     spec.site("probe").pos = [g.L_rod_m - g.a0_m, 0, 0]
     spec.body("marker").pos = [-g.a0_m - g.marker_offset_m, 0, 0]
-    spec.geom("rod").fromto = [-g.a0_m - g.marker_offset_m, 0, 0, g.L_rod_m - g.a0_m - 0.02, 0, 0]
+    spec.geom("rod").fromto = [-g.a0_m - g.marker_offset_m + 0.006, 0, 0, g.L_rod_m - g.a0_m - 0.02, 0, 0]
     spec.geom("probe").fromto = [g.L_rod_m - g.a0_m - 0.02, 0, 0, g.L_rod_m - g.a0_m + 0.01, 0, 0]
     for geom in ("chamber", "chamber_water"):
         spec.geom(geom).pos = list(g.P0)
@@ -107,7 +129,13 @@ def build_spec(params: BenchParams, geometry: PhantomGeometry) -> tuple[mujoco.M
         spec.site(f"arm{i}_tip").pos = [g.l0_m, 0, 0]
         spec.geom(f"arm{i}_rod").fromto = [g.l0_m - 0.30, 0, 0, g.l0_m, 0, 0]
         spec.geom(f"arm{i}_piston").fromto = [g.l0_m - 0.32, 0, 0, g.l0_m - 0.30, 0, 0]
-        spec.geom(f"arm{i}_piston").mass = p.slave.m_piston_kg
+        spec.geom(f"arm{i}_piston").mass = p.slave.m_piston_kg + (p.load.m_kg if load else 0.0)
+        if load:
+            t = spec.add_tendon(name=f"arm{i}_load")
+            t.wrap_joint(f"arm{i}_slave", 1.0)
+            t.stiffness = [p.load.k_L_N_m, 0.0, 0.0]
+            t.damping = [p.load.c_L_Ns_m, 0.0, 0.0]
+            t.springlength = [0.0, 0.0]
         spec.geom(f"arm{i}_master_piston").mass = p.master.m_piston_kg
         y0 = spec.body(f"arm{i}_master").pos[1]
         hose = add_hose_lines(spec, p, master=f"arm{i}_master", slave=f"arm{i}_slave",
@@ -123,12 +151,20 @@ def build_spec(params: BenchParams, geometry: PhantomGeometry) -> tuple[mujoco.M
         r_a, r_b = p.slave.A_annulus_m2 / p.hose.A_h_m2, p.slave.A_bore_m2 / p.hose.A_h_m2
         spec.joint(f"arm{i}_slave").armature = 0.5 * m_seg * (r_a ** 2 + r_b ** 2)
         hoses.append(hose)
-    return spec, hoses
+    spec_names = None
+    if cameras is not None:
+        from .cameras import ChessboardMarker, add_stereo_rig
+        spec.delete(spec.body("marker"))
+        spec_names = add_stereo_rig(spec, cameras, ChessboardMarker(square_m=0.008), prefix="rig_",
+                                    marker_parent=spec.body("rod"),
+                                    marker_pos=[-g.a0_m - g.marker_offset_m, 0.0, 0.0])
+    return spec, (hoses, spec_names)
 
 
-def build(params: BenchParams, geometry: PhantomGeometry) -> PhantomModel:
+def build(params: BenchParams, geometry: PhantomGeometry, load: bool = True,
+          cameras=None) -> PhantomModel:
     """Compile the phantom and write hose wall friction and seal damping into it."""
-    spec, hoses = build_spec(params, geometry)
+    spec, (hoses, rig_names) = build_spec(params, geometry, load, cameras)
     model = spec.compile()
     p = params
     per_x = []
@@ -154,7 +190,8 @@ def build(params: BenchParams, geometry: PhantomGeometry) -> PhantomModel:
         qpos_slave=np.array([model.joint(f"arm{i}_slave").qposadr[0] for i in ARMS]),
         tendons_A=[[model.tendon(n).id for n in h.tendons_A] for h in hoses],
         tendons_B=[[model.tendon(n).id for n in h.tendons_B] for h in hoses],
-        hose_qpos_per_x=per_x, k_seg_h=hoses[0].k_seg_h, A_h=hoses[0].A_h, arm_R=arm_R)
+        hose_qpos_per_x=per_x, k_seg_h=hoses[0].k_seg_h, A_h=hoses[0].A_h, arm_R=arm_R,
+        rig_names=rig_names)
 
 
 @dataclass
@@ -245,6 +282,13 @@ class PhantomTwin:
         White noise of the measured probe position (0: ``probe`` is exact).
     settle_s : float, s
         Time the phantom rests at u[0] before sample 0.
+    load : bool
+        Put the axis bench's load model (air spring k_L, throttle c_L, mass) on each slave
+        as the stand-in for the phantom's own load (rod seal, probe drag); the bench was
+        built to emulate it, so each chain is the identified axis.
+    cameras : twin.cameras.StereoRig, optional
+        Add the rendered stereo pair and its chessboard on the rod end
+        (:func:`default_rig`); see :meth:`stereo_renderer`.
     seed : int
 
     Examples
@@ -257,15 +301,16 @@ class PhantomTwin:
     """
 
     def __init__(self, params: BenchParams | None = None, geometry: PhantomGeometry | None = None,
-                 *, segments: int | None = 2, probe_noise_m: float = 0.0, settle_s: float = 0.2,
-                 seed: int | None = 0):
+                 *, segments: int | None = 2, load: bool = True, cameras=None,
+                 probe_noise_m: float = 0.0, settle_s: float = 0.2, seed: int | None = 0):
         p = default_params() if params is None else params
         if segments is not None:
             p = p.with_hose(segments=segments)
         self.params = p.validate()
         self.geometry = geometry or PhantomGeometry()
         self.kin = PhantomKinematics(self.geometry)
-        self.pm = build(self.params, self.geometry)
+        self.pm = build(self.params, self.geometry, load, cameras)
+        self.load = bool(load)
         self.model = self.pm.model
         self.data = mujoco.MjData(self.model)
         self.Ts = self.params.sim.Ts_s
@@ -284,6 +329,21 @@ class PhantomTwin:
         self._ten_B = np.array([t[0] for t in self.pm.tendons_B])
         self._qadr = {n: int(m.joint(n).qposadr[0]) for n in
                       ["uj_yaw", "uj_pitch", "rod_slide"] + [f"arm{i}_{j}" for i in ARMS for j in ("yaw", "pitch")]}
+
+    def stereo_renderer(self, camera_model=None, seed: int = 0):
+        """A :class:`twin.cameras.StereoRenderer` of this twin's model (needs ``cameras``)."""
+        from .cameras import StereoRenderer
+        if self.pm.rig_names is None:
+            raise TwinInputError("cameras: expected a twin built with cameras=StereoRig(...), found none")
+        return StereoRenderer(self.model, self.pm.rig_names, camera_model, seed=seed)
+
+    def set_state(self, qpos, qvel=None, data=None) -> mujoco.MjData:
+        """Put a recorded state (e.g. ``trial.qpos[k]``) into ``data`` and run the kinematics."""
+        d = data if data is not None else mujoco.MjData(self.model)
+        d.qpos[:] = qpos
+        d.qvel[:] = 0.0 if qvel is None else qvel
+        mujoco.mj_forward(self.model, d)
+        return d
 
     # ---- state -------------------------------------------------------------------------
     def pose_qpos(self, x_slave, x_master=None) -> np.ndarray:
