@@ -205,7 +205,7 @@ class EmpsTwin:
             qf = 0.5 * (qk + q_prev)
             nu = kp * kv * (qg[k] - qk) - kv * (qf - qf_prev) / Ts
             # the pulses are added to the controller output (checked on the data:
-            # vir - nu = pulses_N to 1e-5)
+            # vir - nu = 1.01 pulses_N, correlation 0.99999)
             q[k], tau[k] = qk, gtau * (nu + pulses[k])
             data.ctrl[0] = tau[k]
             data.qfrc_applied[0] = -fr(float(data.qvel[0]))

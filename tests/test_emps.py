@@ -1,0 +1,66 @@
+"""EMPS: the real drive's twin against the authors' published identification."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twin.emps import EmpsModel, EmpsTwin, controller, idim_ls, load_emps, rel_error, repair_emps
+from twin.errors import TwinInputError
+
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+DATA = SHARED / "data" / "emps"
+pytestmark = pytest.mark.skipif(not (DATA / "DATA_EMPS.mat").is_file(),
+                                reason="EMPS data not found beside the clone")
+
+
+@pytest.fixture(scope="module")
+def est():
+    return load_emps(DATA / "DATA_EMPS.mat")
+
+
+@pytest.fixture(scope="module")
+def pulses():
+    return load_emps(DATA / "DATA_EMPS_PULSES.mat")
+
+
+def test_known_controller_reproduces_the_recorded_voltage(est, pulses):
+    nu = controller(est["qg"], est["qm"], est["kp"], est["kv"])
+    assert np.sqrt(np.mean((nu - est["vir"]) ** 2)) < 0.01 * np.std(est["vir"])
+    nu = controller(pulses["qg"], pulses["qm"], pulses["kp"], pulses["kv"])
+    # in the pulses file the recorded voltage is the controller's plus the pulse (V)
+    extra = pulses["vir"] - nu
+    assert np.corrcoef(extra, pulses["pulses_N"])[0, 1] > 0.999
+    assert np.polyfit(pulses["pulses_N"], extra, 1)[0] == pytest.approx(1.0, abs=0.03)
+
+
+def test_idim_ls_matches_published_parameters(est):
+    m, _ = idim_ls(est, ["coulomb", "offset"])
+    # published: M 95.1089 kg, Fv 203.5034 N s/m, Fc 20.3935 N, offset -3.1648 N
+    assert m.get("M") == pytest.approx(95.1089, rel=0.01)
+    assert m.get("Fv") == pytest.approx(203.5034, rel=0.01)
+    assert m.get("Fc") == pytest.approx(20.3935, rel=0.02)
+    assert m.get("offset") == pytest.approx(-3.1648, rel=0.03)
+
+
+def test_repair_finds_asymmetric_friction_and_beats_cross_test(est, pulses):
+    rep = repair_emps(est, pulses, simulate=False)
+    assert "asymmetric_friction" in rep.effects_added
+    rows = {r[0]: r[1] for r in rep.table}
+    assert rows["IDIM force, estimation file (our model)"] < 4.0834
+    assert rows["IDIM force, pulses file (cross-test)"] < 5.9824
+    assert rep.steps[0]["after"] < 0.5 * rep.steps[0]["before"]
+
+
+def test_closed_loop_twin_tracks(est):
+    m, _ = idim_ls(est, ["asymmetric_friction"])
+    seg = {k: (v[:5000] if isinstance(v, np.ndarray) else v) for k, v in est.items()}
+    q, tau = EmpsTwin(m).simulate(seg)
+    assert rel_error(seg["qm"], q) < 0.05  # %
+    assert rel_error(seg["gtau"] * seg["vir"], tau) < 10.0  # %
+
+
+def test_bad_input(tmp_path):
+    with pytest.raises(TwinInputError, match="expected an EMPS .mat file"):
+        load_emps(tmp_path / "none.mat")
+    with pytest.raises(TwinInputError, match="mass > 0"):
+        EmpsTwin(EmpsModel({"M": -1.0}))
