@@ -454,6 +454,11 @@ class CanPlant:
         if not self._started:
             self.start()
         self.trial_index += 1
+        if self.record_dir is not None and self.trial_index == 1:
+            # continue the numbering of recordings already in the folder, never overwrite
+            taken = [int(f.name[6:10]) for f in self.record_dir.glob("trial_[0-9][0-9][0-9][0-9]*")
+                     if f.name[6:10].isdigit()]
+            self.trial_index = max(taken, default=0) + 1
         U = as_setpoints(u, len(self.node_ids))
         rec_path = None
         if self.record_dir is not None:

@@ -91,7 +91,10 @@ class TimingStats:
             f"timing ({self.mode}): {self.n_frames} frames at {self.rate_hz:.0f} Hz achieved",
             f"  period: mean {self.period_mean_s * us:.1f} us, std {self.period_std_s * us:.1f} us, "
             f"max {self.period_max_s * us:.1f} us",
-            f"  jitter vs grid: rms {self.jitter_rms_s * us:.1f} us, max {self.jitter_max_s * us:.1f} us",
+            (f"  period spread (no grid in lockstep): rms {self.jitter_rms_s * us:.1f} us, "
+             f"max {self.jitter_max_s * us:.1f} us" if self.mode == "lockstep" else
+             f"  jitter vs 1 kHz grid: rms {self.jitter_rms_s * us:.1f} us, "
+             f"max {self.jitter_max_s * us:.1f} us"),
             f"  late {self.late}, missed {self.missed}, lost replies {self.lost_replies}, "
             f"drive underruns {self.underruns}",
         ]

@@ -1,0 +1,286 @@
+"""``hydrotwin hardware ...``: the CANopen adapter and the simulated drive.
+
+- ``hardware bench``: achieved setpoint rate and jitter over the virtual bus, per timing
+  mode (lockstep, realtime, buffered), plus the agreement with the twin run directly.
+- ``hardware check FILE``: the safety check of a CSV setpoint file (column ``u``, and
+  ``u_2``, ``u_3`` for the phantom's nodes), nothing sent.
+- ``hardware run``: one trial over the bus (virtual or socketcan), recorded.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("hardware", help="CANopen CiA 402 adapter and simulated drive",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="hardware_command", metavar="SUBCOMMAND")
+
+    b = sub.add_parser("bench", help="setpoint rate and jitter over the virtual bus")
+    b.add_argument("--timing", default="all", choices=("all", "lockstep", "realtime", "buffered"),
+                   help="timing mode(s) to measure (default all)")
+    b.add_argument("--duration", type=float, default=2.0, metavar="S",
+                   help="trial length per mode, s (default 2)")
+    b.add_argument("--nodes", type=int, default=1, choices=(1, 3), help="drives on the bus (default 1)")
+    b.add_argument("--buffer-depth", type=int, default=50, metavar="N",
+                   help="setpoints kept ahead in buffered mode (default 50)")
+    b.add_argument("--record-dir", type=Path, default=None, metavar="DIR",
+                   help="also record the trials (CSV) there")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.set_defaults(func=cmd_bench)
+
+    c = sub.add_parser("check", help="safety check of a CSV setpoint file (sends nothing)")
+    c.add_argument("file", type=Path, help="CSV with a header row and a column u (m); u_2, u_3 "
+                                           "for three nodes; t (s) if present must step by 1 ms")
+    c.add_argument("--model", type=Path, metavar="TOML", help="bench parameters (default embedded)")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(func=cmd_check)
+
+    r = sub.add_parser("run", help="run one trial from a CSV setpoint file over the bus, recorded")
+    r.add_argument("file", type=Path, help="CSV setpoint file as for 'check'")
+    r.add_argument("--interface", default="virtual", help="python-can interface (default virtual)")
+    r.add_argument("--channel", default=None, help="bus channel, e.g. can0 (required for real buses)")
+    r.add_argument("--timing", default=None, choices=("lockstep", "realtime", "buffered"),
+                   help="default lockstep on virtual, realtime on a real bus")
+    r.add_argument("--record-dir", type=Path, default=Path("runs/can"), metavar="DIR",
+                   help="where the recording goes (default runs/can)")
+    r.add_argument("--model", type=Path, metavar="TOML", help="bench parameters (default embedded)")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.set_defaults(func=cmd_run)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+# ---- setpoint files -------------------------------------------------------------------
+def read_setpoints(path: Path, Ts: float = 1e-3) -> np.ndarray:
+    """Setpoints from a CSV: shape (N,) from column u, or (N, n) with u, u_2, ..., m."""
+    from hardware import HardwareInputError
+    if not path.is_file():
+        raise HardwareInputError(f"file: expected a CSV setpoint file, found no file at {path}")
+    text = path.read_text()
+    header = [h.strip() for h in next(csv.reader(io.StringIO(text)), [])]
+    if "u" not in header:
+        raise HardwareInputError(f"file {path}: expected a header with a column 'u', found {header}")
+    try:
+        data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise HardwareInputError(f"file {path}: expected numbers only, {exc}") from None
+    if "t" in header:
+        t = data[:, header.index("t")]
+        dt = np.diff(t)
+        if len(dt) and np.max(np.abs(dt - Ts)) > 1e-6 * Ts + 1e-9:
+            k = int(np.argmax(np.abs(dt - Ts)))
+            raise HardwareInputError(
+                f"file {path}: expected t to step by {Ts:g} s, found {dt[k]:g} s at row {k + 2}")
+    cols = ["u"] + sorted((h for h in header if h.startswith("u_") and h[2:].isdigit()),
+                          key=lambda h: int(h[2:]))
+    U = data[:, [header.index(c) for c in cols]]
+    return U[:, 0] if U.shape[1] == 1 else U
+
+
+def _clean(obj):
+    """NaN/inf to None so that --json prints strict JSON."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def _params(model: Path | None):
+    from twin import BenchParams, default_params
+    return BenchParams.from_toml(model) if model else default_params()
+
+
+# ---- commands -------------------------------------------------------------------------
+def cmd_check(args) -> int:
+    from hardware import SafetyLimits, check_trial, default_pressure_predictor
+    p = _params(args.model)
+    U = read_setpoints(args.file, p.sim.Ts_s)
+    U2 = U[:, None] if U.ndim == 1 else U
+    pred = default_pressure_predictor(p, p.sim.Ts_s)
+    reports = [check_trial(U2[:, j], SafetyLimits.from_params(p), Ts=p.sim.Ts_s,
+                           pressure_predictor=pred, channel=j) for j in range(U2.shape[1])]
+    ok = all(r.ok for r in reports)
+    if args.json:
+        print(json.dumps(_clean({"file": str(args.file), "ok": ok, "samples": int(U2.shape[0]),
+                                 "channels": [r.to_dict() for r in reports]})))
+    else:
+        print(f"{args.file}: {U2.shape[0]} samples ({U2.shape[0] * p.sim.Ts_s:.3f} s), "
+              f"{U2.shape[1]} channel(s)")
+        for r in reports:
+            print(r.summary())
+        print("PASS: the trial may run" if ok else "REFUSED: nothing would be sent")
+    return 0 if ok else 1
+
+
+def bench_modes(modes, duration_s: float, nodes: int = 1, buffer_depth: int = 50,
+                record_dir: Path | None = None, progress: bool = True) -> list[dict]:
+    """Run one sine per timing mode over the virtual bus; figures per mode (SI)."""
+    from hardware import open_plant
+    from twin import BenchTwin, trajectories
+    tw = BenchTwin(sensor=None)
+    u = trajectories.sine(stroke_m=0.05, frequency_hz=0.5, duration_s=duration_s)
+    U = u if nodes == 1 else np.column_stack([u, 0.8 * u, 0.6 * u])
+    ref = tw.run(u)
+    rows = []
+    it = modes
+    if progress:
+        from tqdm import tqdm
+        it = tqdm(modes, desc="hardware bench", unit="mode", file=sys.stderr, leave=False)
+    for mode in it:
+        t0 = time.perf_counter()
+        with open_plant(twin=tw, timing=mode, node_ids=tuple(range(1, nodes + 1)),
+                        buffer_depth=buffer_depth,
+                        record_dir=(record_dir / mode) if record_dir else None) as plant:
+            t1 = time.perf_counter()
+            trial = plant.run(U)
+            t2 = time.perf_counter()
+        xs = trial.x_slave if nodes == 1 else trial.x_slave[:, 0]
+        st = trial.timing
+        rows.append({
+            "mode": mode, "nodes": nodes, "samples": len(u), "setup_s": t1 - t0,
+            "trial_wall_s": t2 - t1, "realtime_factor": len(u) * tw.Ts / (t2 - t1),
+            "rate_hz": st.rate_hz, "period_mean_us": st.period_mean_s * 1e6,
+            "period_std_us": st.period_std_s * 1e6, "period_max_us": st.period_max_s * 1e6,
+            "jitter_rms_us": st.jitter_rms_s * 1e6, "jitter_max_us": st.jitter_max_s * 1e6,
+            "late": st.late, "missed": st.missed, "lost_replies": st.lost_replies,
+            "underruns": st.underruns, "latency_mean_us": st.latency_mean_s * 1e6,
+            "latency_max_us": st.latency_max_s * 1e6,
+            "lead_min_us": st.extra.get("lead_min_s", float("nan")) * 1e6,
+            "max_diff_to_twin_m": float(np.max(np.abs(xs - ref.x_slave_true))),
+            "recording": str(trial.recording) if trial.recording else None})
+    return rows
+
+
+def _bench_table(rows) -> str:
+    head = (f"{'mode':<9} {'rate Hz':>8} {'period us':>16} {'jitter rms/max us':>19} "
+            f"{'late':>5} {'missed':>6} {'lost':>5} {'underrun':>8} {'x_slave vs twin':>15}")
+    lines = [head]
+    for r in rows:
+        lines.append(
+            f"{r['mode']:<9} {r['rate_hz']:8.0f} {r['period_mean_us']:7.0f} +-{r['period_std_us']:6.0f} "
+            f"{r['jitter_rms_us']:9.0f}/{r['jitter_max_us']:<9.0f} {r['late']:5d} {r['missed']:6d} "
+            f"{r['lost_replies']:5d} {r['underruns']:8d} {r['max_diff_to_twin_m'] * 1e6:12.3f} um")
+    return "\n".join(lines)
+
+
+def cmd_bench(args) -> int:
+    from hardware import HardwareInputError
+    if not (np.isfinite(args.duration) and 0.05 <= args.duration <= 600):
+        raise HardwareInputError(f"--duration: expected 0.05..600 s, found {args.duration}")
+    modes = ("lockstep", "realtime", "buffered") if args.timing == "all" else (args.timing,)
+    rows = bench_modes(modes, args.duration, args.nodes, args.buffer_depth, args.record_dir,
+                       progress=not args.json)
+    if args.json:
+        print(json.dumps(_clean({"duration_s": args.duration, "nodes": args.nodes,
+                                 "modes": rows})))
+    else:
+        print(f"virtual bus, {args.nodes} simulated drive(s), {args.duration:g} s sine per mode "
+              f"(1 kHz target):")
+        print(_bench_table(rows))
+        print("  (lockstep: SYNC after each reply, no grid; realtime: SYNC on the PC's 1 kHz grid; "
+              "buffered: stamps are the drive's replies, its clock a Python thread here)")
+        for r in rows:
+            extra = f", buffer lead min {r['lead_min_us']:.0f} us" if r["mode"] == "buffered" else ""
+            print(f"  {r['mode']}: trial {r['trial_wall_s']:.2f} s wall "
+                  f"({r['realtime_factor']:.2f}x real time), set-up {r['setup_s']:.2f} s, "
+                  f"round trip {r['latency_mean_us']:.0f} us mean{extra}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from hardware import open_plant
+    p = _params(args.model)
+    U = read_setpoints(args.file, p.sim.Ts_s)
+    n = 1 if U.ndim == 1 else U.shape[1]
+    twin = None
+    if args.interface == "virtual":
+        from twin import BenchTwin
+        twin = BenchTwin(p)
+    with open_plant(interface=args.interface, channel=args.channel, twin=twin, params=p,
+                    record_dir=args.record_dir, node_ids=tuple(range(1, n + 1)),
+                    timing=args.timing) as plant:
+        trial = plant.run(U)
+    if args.json:
+        print(json.dumps(_clean(trial.metrics())))
+    else:
+        print(trial.summary())
+    return 0
+
+
+# ---- demo -------------------------------------------------------------------------------
+def demo(out_dir: Path) -> list[str]:
+    """Bus vs twin, timing per mode, a drive fault mid-trial; figures in out_dir."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hardware import DriveFault, open_plant
+    from twin import BenchTwin, read_recording, trajectories
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tw = BenchTwin(sensor=None)
+    u = trajectories.sine(stroke_m=0.05, frequency_hz=0.5, duration_s=2.0)
+    ref = tw.run(u)
+    trials = {}
+    for mode in ("lockstep", "realtime", "buffered"):
+        with open_plant(twin=tw, timing=mode, record_dir=out_dir / "recordings" / mode,
+                        buffer_depth=50) as plant:
+            trials[mode] = plant.run(u)
+    # a drive fault at 1.2 s: quick stop, fault reset, recording kept
+    with open_plant(twin=tw, record_dir=out_dir / "recordings" / "fault") as plant:
+        plant.drives[0].inject_fault(at_cycle=1200)
+        try:
+            plant.run(u)
+            fault_line = "drive fault demo: the fault did not stop the trial (unexpected)"
+        except DriveFault as exc:
+            cols = read_recording(exc.recording)
+            fault_line = (f"drive fault at sample 1200 (EMCY 0x2310): trial stopped at sample "
+                          f"{exc.k}, drive left {plant.drives[0].state}, {len(cols['t'])} rows "
+                          f"kept in {exc.recording.name}")
+    tr = trials["lockstep"]
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=False)
+    ax[0].plot(tr.t, tr.u * 1e3, label="u (setpoint)")
+    ax[0].plot(tr.t, tr.x_slave * 1e3, label="x_slave over CAN")
+    ax[0].plot(ref.t, ref.x_slave_true * 1e3, "--", label="x_slave, twin directly")
+    ax[0].set_ylabel("position [mm]")
+    ax[0].legend(fontsize=8)
+    ax[0].set_title("50 mm sine at 0.5 Hz over the virtual CAN bus (simulated CiA 402 drive)")
+    ax[1].plot(tr.t, (tr.x_slave - ref.x_slave_true) * 1e6)
+    ax[1].set_ylabel("bus - twin [um]")
+    ax[1].set_xlabel("t [s]")
+    for mode, trm in trials.items():
+        cols = read_recording(trm.recording)
+        dt = np.diff(cols["t_sync"] if mode != "buffered" else cols["t_rx"]) * 1e6
+        ax[2].hist(np.clip(dt, 0, 5000), bins=100, histtype="step", label=mode)
+    ax[2].set_yscale("log")
+    ax[2].set_xlabel("frame period [us] (SYNC sent; buffered: drive replies)")
+    ax[2].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "hardware_bus_vs_twin.png", dpi=110)
+    plt.close(fig)
+    lines = []
+    for mode, trm in trials.items():
+        st = trm.timing
+        lines.append(
+            f"{mode}: {st.rate_hz:.0f} Hz achieved, period {st.period_mean_s * 1e6:.0f} +- "
+            f"{st.period_std_s * 1e6:.0f} us, jitter rms {st.jitter_rms_s * 1e6:.0f} us, "
+            f"late {st.late}, missed {st.missed}, underruns {st.underruns}; x_slave vs twin max "
+            f"{np.max(np.abs(trm.x_slave - ref.x_slave_true)) * 1e6:.3f} um")
+    lines.append(fault_line)
+    lines.append("figure: hardware_bus_vs_twin.png")
+    return lines
