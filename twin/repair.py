@@ -300,6 +300,14 @@ class Repair:
         best = None
         choices = [dict()] if not eff.discrete else [
             {path: v} for path, vs in eff.discrete.items() for v in vs]
+        if len(choices) > 1:  # pick the discrete choice by a plain simulation first
+            n = self._n_fit
+            errs = []
+            for ch in choices:
+                ys, _ = simulate(eff.switch_on(p, ch), self._u[:n])
+                e = float(np.mean((ys - self._xs[:n]) ** 2))
+                errs.append(e if np.isfinite(e) else np.inf)
+            choices = [choices[int(np.argmin(errs))]]
         for ch in choices:
             q = self._grid_start(eff.switch_on(p, ch), eff)
             fps = eff.fit_parameters(q)
