@@ -167,8 +167,8 @@ def test_check_passes_breathing_and_refuses_limits():
     assert "exceeds the rated 10 bar" in msgs and "below vacuum" in msgs
     slow = W.sine((0.03, 0.0, 0.0), frequency_hz=1.0, duration_s=1.0)
     assert W.check(slow).ok
-    msgs = " ".join(W.check(slow, a_max_m_s2=0.5).messages)
-    assert "acceleration" in msgs and "limit 0.5 m/s^2" in msgs
+    msgs = " ".join(W.check(slow, a_max_m_s2=0.2).messages)
+    assert "acceleration" in msgs and "limit 0.2 m/s^2" in msgs
 
 
 def test_predicted_pressure_scales_with_acceleration():
