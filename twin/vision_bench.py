@@ -348,27 +348,30 @@ def plot_validation(res: ValidationResult, path) -> str:
     return str(path)
 
 
-def render_sequence(setup: BenchSetup, n_pairs: int, *, rate_hz: float = 25.0, amplitude_m: float = 0.02,
-                    period_s: float = 5.0):
-    """Render a moving sequence: the slide follows a 0.2 Hz sine (breathing-like).
+def render_sequence(setup: BenchSetup, n_pairs: int, *, rate_hz: float = 25.0, amplitude_m: float = 0.01):
+    """Render a moving sequence: one half period of a cosine sweep of the slide.
 
-    Motion blur uses the slide velocity. Returns a list of StereoFrame (ground truth
-    included), one per 1/rate_hz.
+    The slide moves from ``-amplitude_m`` to ``+amplitude_m`` about the travel centre
+    as q(t) = -A cos(pi t / T), T = n_pairs / rate_hz, so the sequence starts and ends at
+    rest and can be played forward and backward without a jump (benchmarks loop it).
+    Motion blur uses the slide velocity. Returns one StereoFrame per 1/rate_hz, each
+    with its ground truth.
     """
-    if int(n_pairs) < 1:
-        raise TwinInputError(f"n_pairs: expected >= 1, found {n_pairs!r}")
+    if int(n_pairs) < 2:
+        raise TwinInputError(f"n_pairs: expected >= 2, found {n_pairs!r}")
     model, names = build_slide_model(setup)
     data = mujoco.MjData(model)
     jid = model.joint("slide").qposadr[0]
     dof = model.joint("slide").dofadr[0]
     out = []
-    w = 2 * math.pi / period_s
+    T = (int(n_pairs) - 1) / rate_hz
+    w = math.pi / T
     with StereoRenderer(model, names, setup.camera_model, seed=setup.seed + 2) as r:
         for k in range(int(n_pairs)):
             t = k / rate_hz
             data.time = t
-            data.qpos[jid] = setup.travel_m / 2 + amplitude_m * math.sin(w * t)
-            data.qvel[dof] = amplitude_m * w * math.cos(w * t)
+            data.qpos[jid] = setup.travel_m / 2 - amplitude_m * math.cos(w * t)
+            data.qvel[dof] = amplitude_m * w * math.sin(w * t)
             mujoco.mj_forward(model, data)
             out.extend(r.render(data))
     return out

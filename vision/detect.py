@@ -124,19 +124,20 @@ def lattice_check(img: np.ndarray, corners: np.ndarray, board: Board) -> float:
     a = np.gradient(c, axis=1)   # along a row, px per corner
     b = np.gradient(c, axis=0)   # across rows
     h, w = img.shape
-    f = img.astype(np.float32)
 
-    def sample(p):
+    def sample(p):   # mean of a 5-pixel cross around each point (only these pixels are read)
         x = np.clip(np.rint(p[..., 0]).astype(int), 1, w - 2)
         y = np.clip(np.rint(p[..., 1]).astype(int), 1, h - 2)
-        return (f[y, x] + f[y - 1, x] + f[y + 1, x] + f[y, x - 1] + f[y, x + 1]) / 5.0
+        return (img[y, x].astype(np.float32) + img[y - 1, x] + img[y + 1, x] + img[y, x - 1]
+                + img[y, x + 1]) / 5.0
 
     k = 0.35
     pp, mm = sample(c + k * (a + b)), sample(c - k * (a + b))
     pm, mp = sample(c + k * (a - b)), sample(c - k * (a - b))
     contrast = 0.5 * (pp + mm - pm - mp)
     span = np.maximum.reduce([pp, mm, pm, mp]) - np.minimum.reduce([pp, mm, pm, mp])
-    span = np.maximum(span, 0.05 * (float(np.percentile(f, 99) - np.percentile(f, 1)) + 1.0))
+    allv = np.concatenate([pp.ravel(), mm.ravel(), pm.ravel(), mp.ravel()])
+    span = np.maximum(span, 0.05 * (float(allv.max() - allv.min()) + 1.0))
     parity = np.where((np.add.outer(np.arange(board.rows), np.arange(board.cols)) % 2) == 0, 1.0, -1.0)
     sgn = np.sign(np.median(contrast * parity)) or 1.0
     score = (sgn * parity * contrast - np.abs(pp - mm) / 2 - np.abs(pm - mp) / 2) / span
@@ -248,14 +249,23 @@ class ChessboardDetector:
 
     def _track(self, img, hint) -> Detection:
         sp = spacing_px(hint, self.board)
+        half = min(self._half(sp), max(2, int(0.45 * sp)))
+
+        def moved(det):
+            m = np.linalg.norm(det.corners - hint, axis=1)
+            m_rev = np.linalg.norm(det.corners[::-1] - hint, axis=1)
+            return min(m.max(), m_rev.max())
+
+        # 1. fine window straight from the prediction: enough when it was close
+        det = self._finish(img, hint, "track")
+        if det.found and moved(det) < 0.5 * half:
+            return det
+        # 2. wide window first (up to 0.4 spacing), then the fine one
         det = self._finish(img, hint, "track", coarse_half=int(0.4 * sp))
-        if det.found:
+        if det.found and moved(det) > 0.3 * sp:
             # the board must be where we looked: reject a refinement that wandered
-            moved = np.linalg.norm(det.corners - hint, axis=1)
-            moved_rev = np.linalg.norm(det.corners[::-1] - hint, axis=1)
-            if min(moved.max(), moved_rev.max()) > 0.3 * sp:
-                return Detection(False, reason="corners moved more than 0.3 spacing from the "
-                                               "prediction", method="track")
+            return Detection(False, reason="corners moved more than 0.3 spacing from the "
+                                           "prediction", method="track")
         return det
 
     def _find(self, img, x0=0, y0=0) -> tuple[np.ndarray | None, str]:

@@ -115,18 +115,20 @@ class StereoTracker:
         self._hist = {0: [], 1: []}
         self._n = 0
 
-    def _hint(self, side):
+    def _hint(self, side, frame):
         h = self._hist[side]
         if not self.use_tracking or not h:
             return None
-        if len(h) == 1:
-            return h[-1]
-        return h[-1] + (h[-1] - h[-2])  # constant-velocity prediction
+        k1, c1 = h[-1]
+        if len(h) == 1 or not (frame > k1 > h[-2][0]) or frame - k1 > 8:
+            return c1
+        k0, c0 = h[-2]
+        return c1 + (c1 - c0) * ((frame - k1) / (k1 - k0))  # constant velocity, by frame number
 
-    def _detect(self, side, img) -> Detection:
-        det = self.detector.detect(img, hint=self._hint(side))
+    def _detect(self, side, img, frame) -> Detection:
+        det = self.detector.detect(img, hint=self._hint(side, frame))
         if det.found:
-            self._hist[side] = (self._hist[side] + [det.corners])[-2:]
+            self._hist[side] = (self._hist[side] + [(frame, det.corners)])[-2:]
         else:
             self._hist[side] = []
         return det
@@ -150,7 +152,7 @@ class StereoTracker:
         right = check_image("right", right)
         self.calib.check_image_size("left", left.shape)
         self.calib.check_image_size("right", right.shape)
-        dl, dr = self._detect(0, left), self._detect(1, right)
+        dl, dr = self._detect(0, left, frame), self._detect(1, right, frame)
         method = f"{dl.method}/{dr.method}"
         if not (dl.found and dr.found):
             why = "; ".join(f"{s} image: {d.reason}" for s, d in (("left", dl), ("right", dr))
