@@ -381,6 +381,10 @@ class PhantomTwin:
         mujoco.mj_forward(m, d)
         self._loop(np.tile(u0, (int(round(self.settle_s / self.Ts)), 1)), record=False)
 
+    def session(self, u0=(0.0, 0.0, 0.0)) -> "PhantomSession":
+        """Step the phantom one control period at a time (the 1 kHz environment)."""
+        return PhantomSession(self, u0)
+
     # ---- checks ----------------------------------------------------------------------
     def check_setpoints(self, u, *, Ts: float | None = None) -> np.ndarray:
         """Validate master setpoints, shape (N, 3), m (stroke, motor velocity, sample time)."""
@@ -490,3 +494,46 @@ class PhantomTwin:
             marker_true=C_true, p_A=pA, p_B=pB, p_max_Pa=float(p_all.max()),
             p_min_Pa=float(p_all.min()), qpos=Q, flags=flags, wall_time_s=wall,
             meta={"hose_length_m": p.hose.length_m, "segments": p.hose.segments})
+
+
+class PhantomSession:
+    """Step-level use of :class:`PhantomTwin`: ``step(u_k)`` applies the three setpoints
+    (m) for one period and returns the state at its end. Limits are checked per step."""
+
+    def __init__(self, twin: PhantomTwin, u0=(0.0, 0.0, 0.0)):
+        u0 = np.asarray(u0, dtype=float)
+        half = twin.params.master.stroke_m / 2
+        if u0.shape != (3,) or not np.all(np.isfinite(u0)) or np.abs(u0).max() > half:
+            raise TwinLimitError(f"u0: expected 3 finite setpoints within +-{half:g} m, found {u0.tolist()}")
+        self.twin = twin
+        twin.reset(u0)
+        self._u_prev = u0.copy()
+        self.k = 0
+
+    def state(self) -> dict:
+        """Probe (3,), m; slave and master positions (3,), m; port pressures (3,), Pa."""
+        tw, d = self.twin, self.twin.data
+        P, C = tw.rod_points(d.qpos[None])
+        dp = tw.pm.k_seg_h / tw.pm.A_h
+        p0 = tw.params.fluid.p0_Pa
+        return {"probe": P[0], "marker": C[0], "x_slave": d.qpos[tw.pm.qpos_slave].copy(),
+                "x_master": d.qpos[tw.pm.qpos_master].copy(),
+                "v_slave": d.qvel[tw.pm.dof_slave].copy(),
+                "p_A": p0 + dp * d.ten_length[tw._ten_A], "p_B": p0 + dp * d.ten_length[tw._ten_B]}
+
+    def step(self, u_k) -> dict:
+        u_k = np.asarray(u_k, dtype=float).reshape(-1)
+        p = self.twin.params
+        if u_k.shape != (3,) or not np.all(np.isfinite(u_k)):
+            raise TwinInputError(f"u_k: expected 3 finite setpoints, found {u_k.tolist()} at step {self.k}")
+        half = p.master.stroke_m / 2
+        if np.abs(u_k).max() > half:
+            raise TwinLimitError(f"u_k: expected |u| <= {half:g} m (stroke), found {u_k.tolist()} at step {self.k}")
+        v = np.abs(u_k - self._u_prev).max() / self.twin.Ts
+        if v > p.motor.v_max_m_s * (1 + 1e-9):
+            raise TwinLimitError(f"u_k: expected a velocity within {p.motor.v_max_m_s:g} m/s, found "
+                                 f"{v:.6g} m/s at step {self.k}")
+        self.twin._loop(u_k[None, :], record=False)
+        self._u_prev = u_k
+        self.k += 1
+        return self.state()
