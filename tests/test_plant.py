@@ -170,3 +170,14 @@ def test_unknown_toml_keys(tmp_path):
     path = _write(tmp_path / "p.toml", "[hose]\nlength = 3\n")
     with pytest.raises(TwinInputError, match=r"\[hose\]: unknown keys \['length'\]"):
         BenchParams.from_toml(path)
+
+
+def test_unstable_simulation_is_flagged():
+    """A spindle far too stiff for the 1 ms step makes MuJoCo reset the state; the trial
+    says so instead of returning a silently reset trajectory."""
+    p0 = default_params()
+    p = dc.replace(p0, motor=dc.replace(p0.motor, k_Gtr_N_m=5e11))
+    tr = BenchTwin(p, sensor=None).run(trajectories.sine(0.05, 0.2, 1.0))
+    assert "simulation_unstable" in tr.flags
+    ok = BenchTwin(p0, sensor=None).run(trajectories.sine(0.05, 0.2, 1.0))
+    assert "simulation_unstable" not in ok.flags

@@ -366,6 +366,10 @@ class BenchTwin:
             flags.append("pressure_exceeds_rating")
         if p_min < -1.0e5:
             flags.append("pressure_below_vacuum")
+        bad = self._stepper.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        if bad.number:
+            # MuJoCo reset the state after a non-finite acceleration: the trial is void
+            flags.append("simulation_unstable")
         if self.sensor is not None:
             ym, ys = self.sensor(xm, rng), self.sensor(xs, rng)
         else:
