@@ -76,37 +76,58 @@ def controller(qg: np.ndarray, q: np.ndarray, kp: float, kv: float, Ts: float = 
 
 
 # ---- IDIM-LS ------------------------------------------------------------------------
-def _filtered_states(d: dict, Ts: float = 1e-3, fc: float = 100.0, dec: int = 10):
-    """Authors' data treatment: butter(4, fc) filtfilt, central differences, decimate."""
+def _flex_filter(f_hz: float, zeta: float, Ts: float = 1e-3):
+    """Discrete H(s) - 1 with H = (2 zeta w s + w^2) / (s^2 + 2 zeta w s + w^2): the load
+    acceleration's excess over the carriage's, q2'' - q'' = (H - 1) q''."""
+    from scipy.signal import bilinear
+    w = 2 * np.pi * f_hz
+    num, den = [-1.0, 0.0, 0.0], [1.0, 2 * zeta * w, w * w]   # H - 1 = -s^2 / (...)
+    return bilinear(num, den, fs=1 / Ts)
+
+
+def _filtered_states(d: dict, Ts: float = 1e-3, fc: float = 100.0, dec: int = 10,
+                     flex: tuple | None = None):
+    """Authors' data treatment: butter(4, fc) filtfilt, central differences, decimate.
+
+    Returns dq, ddq, the flexible-mode column (or None) and tau, decimated.
+    """
+    from scipy.signal import lfilter
     b, a = butter(4, fc * 2 * Ts)
     q = filtfilt(b, a, d["qm"])
     dq = np.gradient(q, Ts)
     ddq = np.gradient(dq, Ts)
     tau = d["gtau"] * d["vir"]
+    sigs = [dq, ddq, tau]
+    if flex is not None:
+        bf, af = _flex_filter(*flex, Ts)
+        sigs.append(lfilter(bf, af, ddq))
     # parallel decimation of the force and the regressors (same zero-phase low-pass);
     # reproduces the published M, Fv, Fc, offset to 0.3 % (scipy.signal.decimate does not)
     bd, ad = butter(8, 0.8 / dec)
-    tau = filtfilt(bd, ad, tau)[::dec]
-    q, dq, ddq = (filtfilt(bd, ad, x)[::dec] for x in (q, dq, ddq))
-    return q, dq, ddq, tau
+    out = [filtfilt(bd, ad, x)[::dec] for x in sigs]
+    return out[0], out[1], (out[3] if flex is not None else None), out[2]
 
 
-def regressors(names, dq, ddq) -> np.ndarray:
+def regressors(names, dq, ddq, flex_col=None) -> np.ndarray:
     """Columns of the inverse model for parameter names (see :data:`PARAM_UNITS`)."""
     cols = {"M": ddq, "Fv": dq, "Fc": np.sign(dq), "offset": np.ones_like(dq),
             "Fv+": dq * (dq > 0), "Fv-": dq * (dq < 0), "Fc+": (dq > 0).astype(float),
-            "Fc-": -(dq < 0).astype(float)}
+            "Fc-": -(dq < 0).astype(float), "M2": flex_col}
     return np.column_stack([cols[n] for n in names])
 
 
 PARAM_UNITS = {"M": "kg", "Fv": "N s/m", "Fc": "N", "offset": "N", "Fv+": "N s/m",
-               "Fv-": "N s/m", "Fc+": "N", "Fc-": "N"}
+               "Fv-": "N s/m", "Fc+": "N", "Fc-": "N", "M2": "kg", "f_flex_Hz": "Hz",
+               "zeta_flex": "-"}
 
 EFFECTS = {
     "coulomb": (("Fc",), ()),
     "offset": (("offset",), ()),
     "asymmetric_friction": (("Fv+", "Fv-", "Fc+", "Fc-"), ("Fv", "Fc")),
+    "flexibility": (("M2", "f_flex_Hz", "zeta_flex"), ()),
 }
+LINEAR = ("M", "Fv", "Fc", "offset", "Fv+", "Fv-", "Fc+", "Fc-", "M2")
+FLEX_GRID = (np.arange(8.0, 40.1, 2.0), (0.03, 0.1, 0.25, 0.5))
 
 
 def model_names(effects) -> list[str]:
@@ -124,12 +145,21 @@ def rel_error(y: np.ndarray, y_hat: np.ndarray) -> float:
 
 @dataclass
 class EmpsModel:
-    """Parameters of the EMPS twin (SI; names as in the benchmark paper)."""
+    """Parameters of the EMPS twin (SI; names as in the benchmark paper).
+
+    ``M`` is the total moving mass; with the ``flexibility`` effect a share ``M2`` of
+    it is a load on a spring-damper of natural frequency ``f_flex_Hz`` and damping ratio
+    ``zeta_flex`` relative to the carriage (whose position the encoder measures).
+    """
 
     values: dict = field(default_factory=dict)
 
     def get(self, k):
         return float(self.values.get(k, 0.0))
+
+    @property
+    def flex(self):
+        return (self.get("f_flex_Hz"), self.get("zeta_flex")) if "M2" in self.values else None
 
     def friction(self, v: float) -> float:
         """Friction force opposing motion plus offset (N) at velocity v (smooth sign)."""
@@ -144,22 +174,43 @@ class EmpsModel:
         return ", ".join(f"{k} = {v:.4g} {PARAM_UNITS[k]}" for k, v in self.values.items())
 
 
-def idim_ls(d: dict, effects=()) -> tuple[EmpsModel, float]:
-    """IDIM-LS fit; returns the model and its relative force error (%) on ``d``."""
-    names = model_names(effects)
-    _, dq, ddq, tau = _filtered_states(d)
-    X = regressors(names, dq, ddq)
+def _ls(d: dict, names: list, flex=None):
+    lin = [n for n in names if n in LINEAR]
+    dq, ddq, fcol, tau = _filtered_states(d, flex=flex)
+    X = regressors(lin, dq, ddq, fcol)
     theta, *_ = np.linalg.lstsq(X, tau, rcond=None)
-    m = EmpsModel(dict(zip(names, map(float, theta))))
-    return m, rel_error(tau, X @ theta)
+    vals = dict(zip(lin, map(float, theta)))
+    if flex is not None:
+        vals["f_flex_Hz"], vals["zeta_flex"] = float(flex[0]), float(flex[1])
+    return EmpsModel(vals), rel_error(tau, X @ theta)
+
+
+def idim_ls(d: dict, effects=()) -> tuple[EmpsModel, float]:
+    """IDIM-LS fit; returns the model and its relative force error (%) on ``d``.
+
+    With ``flexibility`` the mode's frequency and damping are found by a grid search
+    (the model is linear in every other parameter, including the load mass M2).
+    """
+    names = model_names(effects)
+    if "flexibility" not in effects:
+        return _ls(d, names)
+    best = None
+    for f in FLEX_GRID[0]:
+        for z in FLEX_GRID[1]:
+            m, e = _ls(d, names, (f, z))
+            if 0 <= m.get("M2") < m.get("M") and (best is None or e < best[1]):
+                best = (m, e)
+    if best is None:
+        return _ls(d, [n for n in names if n in LINEAR and n != "M2"])
+    return best
 
 
 def idim_error(m: EmpsModel, d: dict) -> float:
     """Relative force error (%) of the inverse model ``m`` on data ``d``."""
-    names = list(m.values)
-    _, dq, ddq, tau = _filtered_states(d)
-    X = regressors(names, dq, ddq)
-    return rel_error(tau, X @ np.array([m.values[n] for n in names]))
+    lin = [n for n in m.values if n in LINEAR]
+    dq, ddq, fcol, tau = _filtered_states(d, flex=m.flex)
+    X = regressors(lin, dq, ddq, fcol)
+    return rel_error(tau, X @ np.array([m.values[n] for n in lin]))
 
 
 # ---- the MuJoCo twin ------------------------------------------------------------------
@@ -226,8 +277,9 @@ class EmpsReport:
         lines = [f"EMPS repair: mass + viscous -> + {', '.join(self.effects_added) or 'nothing'}",
                  f"  model: {self.model.summary()}"]
         for s in self.steps:
-            lines.append(f"  + {s['effect']}: held-out force error {s['before']:.3f} % -> "
-                         f"{s['after']:.3f} %")
+            lines.append(f"  {'+' if s['accepted'] else 'x'} {s['effect']} (judged on the "
+                         f"{s['judged_on']} file): held-out force error {s['before']:.3f} % -> "
+                         f"{s['after']:.3f} %{'' if s['accepted'] else ' - rejected'}")
         lines.append("  | quantity | ours % | published % |")
         for row in self.table:
             lines.append(f"  | {row[0]} | {row[1]:.4f} | {row[2]} |")
@@ -239,21 +291,16 @@ class EmpsReport:
         return "\n".join(L)
 
 
-def repair_emps(est: dict, pulses: dict | None = None, *, min_gain: float = 0.05,
-                penalty: float = 0.02, simulate: bool = True) -> EmpsReport:
-    """Repair the EMPS twin from mass + viscous on the estimation file.
+def _split(d: dict, share: float = 0.7):
+    n = int(share * len(d["qm"]))
+    part = {k: (v[:n] if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+    held = {k: (v[n:] if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+    return part, held
 
-    Candidates are fitted on the first 70 % of the estimation file and judged on the
-    rest (relative force error); an effect is kept if it cuts the held-out error by
-    ``min_gain + penalty * n_params`` (relative). The final model is refitted on the whole
-    estimation file and reported on it and on the pulses file (cross-test), as IDIM
-    inverse-model error and as closed-loop simulation error of force and position.
-    """
-    N = len(est["qm"])
-    n = int(0.7 * N)
-    part = {k: (v[:n] if isinstance(v, np.ndarray) else v) for k, v in est.items()}
-    held = {k: (v[n:] if isinstance(v, np.ndarray) else v) for k, v in est.items()}
-    effects, steps = [], []
+
+def _loop(part: dict, held: dict, effects: list, steps: list, where: str,
+          min_gain: float, penalty: float) -> list:
+    """Add EMPS effects while the held-out force error drops enough."""
     m, _ = idim_ls(part, effects)
     err = idim_error(m, held)
     while True:
@@ -270,19 +317,44 @@ def repair_emps(est: dict, pulses: dict | None = None, *, min_gain: float = 0.05
         e, ee = best
         need = min_gain + penalty * len(EFFECTS[e][0])
         if ee > err * (1 - need):
+            steps.append({"effect": e, "before": err, "after": ee, "judged_on": where,
+                          "accepted": False})
             break
-        steps.append({"effect": e, "before": err, "after": ee})
+        steps.append({"effect": e, "before": err, "after": ee, "judged_on": where,
+                      "accepted": True})
         effects.append(e)
         err = ee
+    return effects
+
+
+def repair_emps(est: dict, pulses: dict | None = None, *, min_gain: float = 0.05,
+                penalty: float = 0.02, simulate: bool = True) -> EmpsReport:
+    """Repair the EMPS twin from mass + viscous.
+
+    Stage 1, on the estimation file: candidates are fitted on its first 70 % and judged
+    on the rest (relative force error, IDIM); an effect is kept if it cuts the held-out
+    error by ``min_gain + penalty * n_params`` (relative). Stage 2, if the pulses file is
+    given, repeats the loop on it (first 70 % fitted, rest judged) for what the pulses
+    excite. The model of stage 1 refitted on the whole estimation file is cross-tested on
+    the pulses file (the authors' protocol); all is also simulated in closed loop.
+    """
+    steps: list = []
+    effects = _loop(*_split(est), [], steps, "estimation", min_gain, penalty)
     model, err_est = idim_ls(est, effects)
-    table = [("IDIM force, estimation file (our model)", err_est,
+    m0, e0 = idim_ls(est, [])
+    table = [("IDIM force, estimation, mass + viscous (start)", e0, "-"),
+             ("IDIM force, estimation file (our model)", err_est,
               PUBLISHED["IDIM-LS asymmetric estimation"] if "asymmetric_friction" in effects
               else PUBLISHED["IDIM-LS estimation"])]
-    m0, e0 = idim_ls(est, [])
-    table.insert(0, ("IDIM force, estimation, mass + viscous (start)", e0, "-"))
     if pulses is not None:
         table.append(("IDIM force, pulses file (cross-test)", idim_error(model, pulses),
                       PUBLISHED["IDIM-LS cross-test pulses"]))
+        p_part, p_held = _split(pulses)
+        eff2 = _loop(p_part, p_held, list(effects), steps, "pulses", min_gain, penalty)
+        m2, _ = idim_ls(p_part, eff2)
+        table.append((f"IDIM force, pulses last 30 %, refit on first 70 % "
+                      f"({'+'.join(eff2)})", idim_error(m2, p_held), "-"))
+        effects_p = eff2
     if simulate:
         tw = EmpsTwin(model)
         for name, d in (("estimation", est), ("pulses", pulses)):
@@ -294,4 +366,5 @@ def repair_emps(est: dict, pulses: dict | None = None, *, min_gain: float = 0.05
                           PUBLISHED["simulation force (authors)"] if name == "estimation" else "-"))
             table.append((f"simulation position, {name} file", rel_error(d["qm"], q),
                           PUBLISHED["simulation position (authors)"] if name == "estimation" else "-"))
-    return EmpsReport(effects, model, steps, table)
+    added = list(effects) + [e for e in (effects_p if pulses is not None else []) if e not in effects]
+    return EmpsReport(added, model, steps, table)
