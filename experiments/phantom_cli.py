@@ -696,6 +696,55 @@ def cmd_benchmark(args) -> int:
     return 0
 
 
+def snapshot(tw, qpos, path, camera: str = "overview", size=(960, 720)) -> str:
+    """Render the phantom at joint positions ``qpos`` from a model camera to a PNG."""
+    import mujoco
+    plt = _plt()
+    d = tw.set_state(qpos)
+    with mujoco.Renderer(tw.model, size[1], size[0]) as r:
+        r.update_scene(d, camera=camera)
+        img = r.render()
+    plt.imsave(str(path), img)
+    return str(path)
+
+
+def cmd_view(args) -> int:
+    """Play the target (open loop, or a learned input) in the viewer, or save snapshots."""
+    tw = _twin(args)
+    tr = pad_target(_target(args), 0.5)
+    P_d = tr.probe(tw.kin)
+    u = tw.kin.inverse(P_d)
+    if args.input is not None:
+        with np.load(args.input) as z:
+            u = z["u"]
+    has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) or sys.platform == "darwin"
+    if args.snapshot is not None or not has_display:
+        out = args.snapshot or pathlib.Path("phantom_view.png")
+        trial = tw.run(u)
+        files = [snapshot(tw, trial.qpos[k], out.with_name(f"{out.stem}_{i}{out.suffix or '.png'}"))
+                 for i, k in enumerate(np.linspace(0, len(u) - 1, 4).astype(int))]
+        if not has_display and args.snapshot is None:
+            print("hydrotwin phantom view: no display found (DISPLAY is unset); wrote offscreen "
+                  "snapshots instead", file=sys.stderr)
+        print("\n".join(f"wrote {f}" for f in files))
+        return 0
+    import mujoco.viewer
+    tw.reset(u[0])
+    with mujoco.viewer.launch_passive(tw.model, tw.data) as v:
+        k = 0
+        t0 = time.perf_counter()
+        while v.is_running():
+            n = min(len(u) - k, max(1, int((time.perf_counter() - t0) / tw.Ts) - k))
+            tw._loop(u[k:k + n], record=False)
+            k += n
+            v.sync()
+            if k >= len(u):
+                tw.reset(u[0])
+                k, t0 = 0, time.perf_counter()
+            time.sleep(0.01)
+    return 0
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("phantom", help="the three-arm robotic phantom: trajectories, playback, 3D ILC",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -724,6 +773,13 @@ def register(subparsers) -> None:
     sp.add_argument("--camera-rate", type=float, default=25.0, metavar="HZ", help="cameras: frame rate")
     sp.add_argument("--identify", action="store_true", help="cameras: identify them from a rendered set")
     sp.set_defaults(func=cmd_learn)
+    sp = sub.add_parser("view", help="the interactive MuJoCo viewer playing the target (or snapshots)")
+    _add_target_args(sp)
+    sp.add_argument("--input", type=pathlib.Path, metavar="NPZ",
+                    help="a learned input (phantom_learned_input.npz of phantom learn) instead of IK")
+    sp.add_argument("--snapshot", type=pathlib.Path, metavar="PNG",
+                    help="render four offscreen snapshots instead of opening the viewer")
+    sp.set_defaults(func=cmd_view)
     sp = sub.add_parser("benchmark", help="real-time factor and camera-in-the-loop wall time")
     sp.add_argument("--seconds", type=float, default=10.0, help="simulated seconds for the RTF (default 10)")
     sp.add_argument("--camera-seconds", type=float, default=2.0, help="seconds rendered at 25 Hz (default 2)")
