@@ -227,8 +227,17 @@ class EmpsTwin:
         if not M > 0:
             raise TwinInputError(f"model M: expected a mass > 0 kg, found {M!r}")
         spec = mujoco.MjSpec.from_file(str(EMPS_XML))
-        spec.geom("carriage").mass = M
         spec.joint("q").damping = [0.0, 0.0, 0.0]  # all friction from EmpsModel.friction
+        M2 = model.get("M2") if model.flex is not None else 0.0
+        spec.geom("carriage").mass = M - M2
+        if M2 > 0:  # flexibility: the load on a spring-damper relative to the carriage
+            w = 2 * np.pi * model.get("f_flex_Hz")
+            load = spec.body("carriage").add_body(name="load")
+            load.add_joint(name="flex", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0],
+                           stiffness=[M2 * w * w, 0, 0],
+                           damping=[2 * model.get("zeta_flex") * w * M2, 0, 0])
+            load.add_geom(name="load", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.03, 0.02],
+                          mass=M2)
         self.mj = spec.compile()
         self.model = model
 
