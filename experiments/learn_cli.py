@@ -3,11 +3,11 @@ the composition of twin, reduced model and :mod:`ilc` that the sweep and the pap
 experiment reuse.
 
 Laws (``--law``): ``p``, ``d``, ``pd`` (paper eq. (3), from u_0 = y_d), ``inversion``
-(lifted regularised inverse of the two-mass model as the learning matrix, from the
-inverse-model guess), ``combined`` (the paper's procedure: inverse-model guess, then
+(lifted regularised inverse of a reduced model as the learning matrix, from the
+inverse-model guess; ``--model physical|two_mass``), ``combined`` (the paper's procedure: inverse-model guess, then
 PD-ILC), ``norm-optimal`` (lifted, from the inverse-model guess). The inverse-model
 guess is :meth:`twin.reduced.ReducedModel.invert` (two-mass model, friction
-compensated); the lifted model is its ZOH discretisation.
+compensated); the lifted model is the ZOH discretisation of ``--model``.
 """
 from __future__ import annotations
 
@@ -26,14 +26,16 @@ from twin.params import BenchParams
 LAWS = ("p", "d", "pd", "inversion", "combined", "norm-optimal")
 TRAJECTORIES = ("breathing", "sine", "move")
 
-# defaults per law on the twin (paper gains kP = 0.2, kD = 15, d = 100 where they work)
+# defaults per law on the 10 m twin (from `hydrotwin sweep` and the scans in the README):
+# the paper's d = T/(4 Ts) with the twin's T = 0.37 s gives 92; the paper's kD = 15 adds
+# phase lead at the hose mode and diverges on the twin, kD = 5 does not.
 DEFAULTS = {
-    "p": {"kP": 0.2, "kD": 0.0, "d": 100, "sigma": 50.0, "q_cutoff_hz": 8.0},
-    "d": {"kP": 0.0, "kD": 15.0, "d": 100, "sigma": 50.0, "q_cutoff_hz": 4.0},
-    "pd": {"kP": 0.2, "kD": 15.0, "d": 100, "sigma": 50.0, "q_cutoff_hz": 4.0},
-    "combined": {"kP": 0.5, "kD": 0.0, "d": 50, "sigma": 50.0, "q_cutoff_hz": 2.0},
-    "inversion": {"gamma": 0.3, "q_cutoff_hz": 4.0},
-    "norm-optimal": {"w_du": 1.0, "w_s": 10.0, "q_cutoff_hz": 4.0},
+    "p": {"kP": 0.2, "kD": 0.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
+    "d": {"kP": 0.0, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
+    "pd": {"kP": 0.2, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
+    "combined": {"kP": 0.2, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
+    "inversion": {"gamma": 0.5, "q_cutoff_hz": 8.0},
+    "norm-optimal": {"w_du": 1e-2, "w_s": 1.0, "q_cutoff_hz": 15.0},
 }
 
 
@@ -55,8 +57,17 @@ def vary_friction(params: BenchParams, rel_std: float, seed: int) -> BenchParams
     return _vary_friction(params, rel_std, np.random.default_rng(seed))
 
 
-def make_law(law: str, params: BenchParams, N: int, Ts: float = 1e-3, **over):
+MODELS = ("physical", "two_mass")
+
+
+def make_law(law: str, params: BenchParams, N: int, Ts: float = 1e-3, model: str = "physical", **over):
     """Build (law, initial) for ``law`` on the bench ``params`` over N samples.
+
+    ``model`` is the reduced model whose ZOH discretisation is lifted for the inversion
+    and norm-optimal laws: ``physical`` (3-segment lines, matches the twin's hose mode) or
+    ``two_mass`` (the paper's; its mode is ~8 % low against the twin's, which makes the
+    lifted inverse diverge above ~4 Hz). The initial guess is always the two-mass
+    model's numerical inversion (the paper's).
 
     ``over`` overrides :data:`DEFAULTS` (kP, kD, d, sigma, q_cutoff_hz, gamma, w_du, w_s);
     ``q_cutoff_hz`` None or <= 0 disables the Q-filter. ``initial`` is None (u_0 = y_d)
@@ -69,13 +80,16 @@ def make_law(law: str, params: BenchParams, N: int, Ts: float = 1e-3, **over):
     fc = cfg.pop("q_cutoff_hz", None)
     q = ilc.ZeroPhaseQ(fc, Ts) if fc and fc > 0 else None
     initial = None
-    model = None
+    lifted_model = None
     if law in ("inversion", "combined", "norm-optimal"):
         from twin.reduced import ReducedModel
         rm = ReducedModel(params, "two_mass")
         initial = _FlatInverse(rm, Ts)
         if law != "combined":
-            model = ilc.LiftedModel.from_state_space(*rm.discrete(Ts), N, Ts=Ts)
+            if model not in MODELS:
+                raise ilc.ILCInputError(f"model: expected one of {MODELS}, found {model!r}")
+            lm = rm if model == "two_mass" else ReducedModel(params, "physical", segments=3)
+            lifted_model = ilc.LiftedModel.from_state_space(*lm.discrete(Ts), N, Ts=Ts)
     if law == "p":
         obj = ilc.PILC(kP=cfg["kP"], d=int(cfg["d"]), q=q)
     elif law == "d":
@@ -83,9 +97,9 @@ def make_law(law: str, params: BenchParams, N: int, Ts: float = 1e-3, **over):
     elif law in ("pd", "combined"):
         obj = ilc.PDILC(kP=cfg["kP"], kD=cfg["kD"], d=int(cfg["d"]), sigma=cfg["sigma"], q=q)
     elif law == "inversion":
-        obj = ilc.InversionILC(model, gamma=cfg["gamma"], q=q)
+        obj = ilc.InversionILC(lifted_model, gamma=cfg["gamma"], q=q)
     else:
-        obj = ilc.NormOptimalILC(model, w_du=cfg["w_du"], w_s=cfg["w_s"], q=q)
+        obj = ilc.NormOptimalILC(lifted_model, w_du=cfg["w_du"], w_s=cfg["w_s"], q=q)
     return obj, initial
 
 
@@ -113,13 +127,14 @@ def make_twin(hose_length_m: float = 10.0, segments: int = 3, seed: int = 0, noi
 
 
 def run_learning(plant, params: BenchParams, y_d, law: str, iterations: int, *, guard=True,
-                 progress: bool = False, **over) -> ilc.LearningResult:
+                 progress: bool = False, pin_start: bool = True, **over) -> ilc.LearningResult:
     """One learning run of ``law`` on ``plant``; returns the history."""
     obj, initial = make_law(law, params, len(y_d), plant.Ts, **over)
     half = params.master.stroke_m / 2
     learner = ilc.ILCLearner(obj, iterations=iterations, initial=initial,
                              guard=ilc.DivergenceGuard() if guard else None,
-                             u_limits=(-half, half), progress=progress)
+                             u_limits=(-half, half), du_max=params.motor.v_max_m_s * plant.Ts * 0.999,
+                             pin_start=pin_start, progress=progress)
     return learner.fit(plant, y_d).result_
 
 
@@ -136,6 +151,8 @@ def register(subparsers) -> None:
     p.add_argument("--d", type=int, default=None, help="time shift, samples")
     p.add_argument("--sigma", type=float, default=None, help="Gaussian smoother width, samples")
     p.add_argument("--gamma", type=float, default=None, help="gain of the inversion law")
+    p.add_argument("--model", choices=MODELS, default="physical",
+                   help="reduced model lifted for inversion/norm-optimal (default physical)")
     p.add_argument("--q-cutoff", type=float, default=None,
                    help="zero-phase Q-filter cut-off, Hz (0 disables; default per law)")
     p.add_argument("--trajectory", choices=TRAJECTORIES, default="breathing", help="target (default breathing)")
@@ -162,7 +179,7 @@ def register(subparsers) -> None:
 
 def _over(args) -> dict:
     return {"kP": args.kP, "kD": args.kD, "d": args.d, "sigma": args.sigma, "gamma": args.gamma,
-            "q_cutoff_hz": args.q_cutoff}
+            "q_cutoff_hz": args.q_cutoff, "model": args.model}
 
 
 def _cmd_learn(args) -> int:

@@ -49,6 +49,7 @@ def run_config(cfg: dict) -> dict:
     over = {k: cfg.get(k) for k in ("kP", "kD", "d", "sigma", "gamma", "q_cutoff_hz")}
     if cfg["law"] in ("inversion", "norm-optimal"):
         over = {k: over[k] for k in ("gamma", "q_cutoff_hz")}
+        over["model"] = cfg.get("model", "physical")
     res = run_learning(twin, twin.params, y_d, cfg["law"], cfg["iterations"], **over)
     out = dict(cfg)
     out.update({"e_max_m": [float(v) for v in res.e_max], "best_e_max_m": float(res.e_max.min()),

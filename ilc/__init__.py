@@ -13,7 +13,7 @@ from .errors import ILCDivergenceError, ILCInputError
 from .inversion import InversionILC, solve_regularised
 from .laws import DILC, ILCLaw, PDILC, PILC, gaussian_kernel, pd_correction, smooth
 from .learner import (DivergenceGuard, ILCLearner, LearnedInput, LearningResult, ReplayResult,
-                      learn, load_input, replay, save_input)
+                      learn, load_input, rate_limit, replay, save_input)
 from .lifted import ConvergenceReport, LiftedModel, check_convergence, markov_parameters, predict_errors
 from .norm_optimal import NormOptimalILC
 from .plants import LinearPlant

@@ -158,6 +158,12 @@ class ILCLearner:
         clipped to it.
     max_samples : int, optional
         Longest target accepted (default: ``plant.max_samples`` if the plant has one).
+    du_max : float, optional, m
+        Largest setpoint change per sample (motor velocity x Ts); learned inputs are
+        rate limited to it (forward pass from u[0]).
+    pin_start : bool
+        Keep u[0] = y_d[0]: plants that start at rest at u[0] then start where the
+        target does, and the learning shapes the first samples instead.
     progress : bool
         Show a tqdm bar on stderr.
 
@@ -169,7 +175,7 @@ class ILCLearner:
 
     def __init__(self, law, *, iterations: int = 10, initial=None, guard="default",
                  u_limits: tuple[float, float] | None = None, max_samples: int | None = None,
-                 progress: bool = False):
+                 du_max: float | None = None, pin_start: bool = False, progress: bool = False):
         if not hasattr(law, "update"):
             raise ILCInputError(f"law: expected an object with update(u_j, e_j), found {type(law).__name__}")
         self.law = law
@@ -184,7 +190,10 @@ class ILCLearner:
             u_limits = (lo, hi)
         self.u_limits = u_limits
         self.max_samples = None if max_samples is None else check_int("max_samples", max_samples, lo=2)
+        self.du_max = None if du_max is None else check_number("du_max", du_max, lo=0.0, lo_open=True, unit="m")
+        self.pin_start = bool(pin_start)
         self.progress = bool(progress)
+        self._y0 = None
 
     def _check_target(self, plant, y_d) -> np.ndarray:
         y_d = check_signal("y_d", y_d)
@@ -209,12 +218,19 @@ class ILCLearner:
         return self._clip(check_signal("initial", u0, n=len(y_d)))
 
     def _clip(self, u):
-        return np.clip(u, *self.u_limits) if self.u_limits is not None else u
+        u = np.clip(u, *self.u_limits) if self.u_limits is not None else np.asarray(u, dtype=float)
+        if self.pin_start and self._y0 is not None:
+            u = u.copy()
+            u[0] = self._y0
+        if self.du_max is not None:
+            u = rate_limit(u, self.du_max)
+        return u
 
     def fit(self, plant, y_d) -> "ILCLearner":
         """Learn the input that makes ``plant`` follow ``y_d`` (shape (N,), m)."""
         Ts = plant_Ts(plant)
         y_d = self._check_target(plant, y_d)
+        self._y0 = float(y_d[0])
         u_j = u_ref = self._u0(y_d)
         U, Y, E, emax, erms = [], [], [], [], []
         reason, stopped = "completed", False
@@ -256,6 +272,17 @@ class ILCLearner:
                                       stopped=stopped, reason=reason, law=params)
         self.u_learned_ = self.result_.u_learned
         return self
+
+
+def rate_limit(u, du_max: float) -> np.ndarray:
+    """Forward-pass rate limit: |u[k+1] - u[k]| <= du_max, starting from u[0]. Shape (N,), m."""
+    u = np.asarray(u, dtype=float)
+    out = np.empty_like(u)
+    prev = out[0] = u[0]
+    for k in range(1, len(u)):
+        prev = min(max(u[k], prev - du_max), prev + du_max)
+        out[k] = prev
+    return out
 
 
 def learn(plant, y_d, law, **kwargs) -> LearningResult:
