@@ -176,6 +176,38 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_learn)
 
+    q = subparsers.add_parser("ilc-paper", help="the paper's Fig. 15/16 ILC experiment on the twin")
+    q.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/ilc_paper"), help="output directory")
+    q.add_argument("--hose-length", type=float, default=10.0, help="hose length, m (default 10)")
+    q.add_argument("--law", choices=LAWS, default="combined", help="learning law (default combined)")
+    q.add_argument("--iterations", type=int, default=10, help="iterations per run (default 10)")
+    q.add_argument("--repeats", type=int, default=5, help="learning runs with different seeds (default 5)")
+    q.add_argument("--replays", type=int, default=10, help="replays of each learned input (default 10)")
+    q.add_argument("--friction-variation", type=float, default=0.1,
+                   help="relative std of seal friction for repeats after the first (default 0.1)")
+    q.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    q.set_defaults(func=_cmd_paper)
+
+
+def _cmd_paper(args) -> int:
+    from .ilc_paper import run
+    out = run(args.out, hose_length_m=args.hose_length, law=args.law, iterations=args.iterations,
+              repeats=args.repeats, replays=args.replays, friction_variation=args.friction_variation,
+              progress=not args.json)
+    s = out["summary"]
+    if args.json:
+        print(json.dumps({"out": str(args.out), **s}, default=float))
+    else:
+        print(f"ILC paper experiment ({args.law}, {args.hose_length:g} m, {args.repeats} seeds):")
+        print(f"  u = y_d:            {s['no_learning_e_max_m'] * 1e6:7.1f} um")
+        print(f"  inversion (j = 0):  {s['inversion_only_e_max_m'] * 1e6:7.1f} um")
+        print(f"  j = {args.iterations}: mean {s['final_e_max_m_mean'] * 1e6:.1f} um, worst "
+              f"{s['final_e_max_m_worst'] * 1e6:.1f} um; best mean {s['best_e_max_m_mean'] * 1e6:.1f} um")
+        print(f"  replay worst:       {s['replay_e_max_m_worst'] * 1e6:7.1f} um")
+        print(f"  iterations to 100 um: {s['iterations_to_100um']}")
+        print(f"  figures and ilc_paper.json in {args.out} ({s['wall_s']:.1f} s)")
+    return 0
+
 
 def _over(args) -> dict:
     return {"kP": args.kP, "kD": args.kD, "d": args.d, "sigma": args.sigma, "gamma": args.gamma,

@@ -66,3 +66,15 @@ def test_can_plant_without_hardware_says_so(capsys, monkeypatch):
 def test_demo_writes_figure(tmp_path):
     lines = learn_cli.demo(tmp_path)
     assert any("um" in ln for ln in lines) and list(tmp_path.glob("*.png"))
+
+
+def test_ilc_paper_experiment_small(tmp_path):
+    from experiments import ilc_paper
+    out = ilc_paper.run(tmp_path, iterations=1, repeats=2, replays=1, progress=False)
+    s = out["summary"]
+    # plant inversion alone beats u = y_d on the twin (the paper's first step)
+    assert s["inversion_only_e_max_m"] < s["no_learning_e_max_m"]
+    assert len(out["runs"]) == 2 and out["runs"][0]["seed"] != out["runs"][1]["seed"]
+    assert out["runs"][1]["friction_F_s_slave_N"] != out["runs"][0]["friction_F_s_slave_N"]
+    for name in ("ilc_paper.json", "fig15_max_error.png", "fig15_errors.png", "fig16_replay.png"):
+        assert (tmp_path / name).is_file()
