@@ -130,7 +130,7 @@ def cmd_check(args) -> int:
 def bench_modes(modes, duration_s: float, nodes: int = 1, buffer_depth: int = 50,
                 record_dir: Path | None = None, progress: bool = True) -> list[dict]:
     """Run one sine per timing mode over the virtual bus; figures per mode (SI)."""
-    from hardware import open_plant
+    from hardware import DriveFault, open_plant
     from twin import BenchTwin, trajectories
     tw = BenchTwin(sensor=None)
     u = trajectories.sine(stroke_m=0.05, frequency_hz=0.5, duration_s=duration_s)
@@ -147,7 +147,13 @@ def bench_modes(modes, duration_s: float, nodes: int = 1, buffer_depth: int = 50
                         buffer_depth=buffer_depth,
                         record_dir=(record_dir / mode) if record_dir else None) as plant:
             t1 = time.perf_counter()
-            trial = plant.run(U)
+            try:
+                trial = plant.run(U)
+            except DriveFault as exc:
+                # e.g. simulated drives that cannot keep 1 kHz on a loaded PC: reported
+                rows.append({"mode": mode, "nodes": nodes, "samples": len(u),
+                             "failed": f"{exc.kind}: {exc}"})
+                continue
             t2 = time.perf_counter()
         xs = trial.x_slave if nodes == 1 else trial.x_slave[:, 0]
         st = trial.timing
@@ -171,6 +177,9 @@ def _bench_table(rows) -> str:
             f"{'late':>5} {'missed':>6} {'lost':>5} {'underrun':>8} {'x_slave vs twin':>15}")
     lines = [head]
     for r in rows:
+        if "failed" in r:
+            lines.append(f"{r['mode']:<9} FAILED: {r['failed']}")
+            continue
         lines.append(
             f"{r['mode']:<9} {r['rate_hz']:8.0f} {r['period_mean_us']:7.0f} +-{r['period_std_us']:6.0f} "
             f"{r['jitter_rms_us']:9.0f}/{r['jitter_max_us']:<9.0f} {r['late']:5d} {r['missed']:6d} "
@@ -192,9 +201,14 @@ def cmd_bench(args) -> int:
         print(f"virtual bus, {args.nodes} simulated drive(s), {args.duration:g} s sine per mode "
               f"(1 kHz target):")
         print(_bench_table(rows))
+        if nodes_failed := [r for r in rows if "failed" in r]:
+            print(f"  {len(nodes_failed)} mode(s) failed: the simulated drives share one Python "
+                  f"process (GIL); on a loaded PC they may not keep 1 kHz on the wall clock")
         print("  (lockstep: SYNC after each reply, no grid; realtime: SYNC on the PC's 1 kHz grid; "
               "buffered: stamps are the drive's replies, its clock a Python thread here)")
         for r in rows:
+            if "failed" in r:
+                continue
             extra = f", buffer lead min {r['lead_min_us']:.0f} us" if r["mode"] == "buffered" else ""
             print(f"  {r['mode']}: trial {r['trial_wall_s']:.2f} s wall "
                   f"({r['realtime_factor']:.2f}x real time), set-up {r['setup_s']:.2f} s, "

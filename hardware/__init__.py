@@ -43,7 +43,8 @@ def default_pressure_predictor(params, Ts: float = 1e-3):
 @contextlib.contextmanager
 def open_plant(interface: str = "virtual", channel: str | None = None, twin=None,
                record_dir: Path | None = None, node_ids=(1,), *, timing: str | None = None,
-               params=None, pressure_predictor=None, drive_options: dict | None = None,
+               params=None, pressure_predictor=None, limits: SafetyLimits | None = None,
+               drive_options: dict | None = None,
                bitrate: int = 1000000, **plant_options):
     """Open a CAN plant; on leaving (also on an exception) the drives are stopped safe.
 
@@ -69,6 +70,9 @@ def open_plant(interface: str = "virtual", channel: str | None = None, twin=None
         Bench parameters for units/limits/pressure when no twin is given.
     pressure_predictor : callable, optional
         Overrides the reduced-model predictor.
+    limits : SafetyLimits, optional
+        Overrides the limits taken from the parameters (stroke, motor speed and
+        acceleration, rated pressure).
     drive_options : dict, optional
         Extra keyword arguments of :class:`SimulatedDrive`.
     **plant_options
@@ -123,7 +127,7 @@ def open_plant(interface: str = "virtual", channel: str | None = None, twin=None
             network.connect(interface=interface, channel=channel, bitrate=bitrate)
         plant = CanPlant(network, node_ids=node_ids, Ts=params.sim.Ts_s,
                          units=DriveUnits.from_motor(params.motor),
-                         limits=SafetyLimits.from_params(params),
+                         limits=limits or SafetyLimits.from_params(params),
                          pressure_predictor=pressure_predictor, record_dir=record_dir,
                          timing=timing, **plant_options)
         plant.drives = drives

@@ -134,6 +134,7 @@ class _NodeRx:
         self.done = np.zeros(N, dtype=bool)
         self.next_k = 0
         self.pending = -1
+        self.repeats = 0
 
 
 class CanPlant:
@@ -170,6 +171,8 @@ class CanPlant:
         Lockstep: how long to wait for the TPDOs of one SYNC.
     max_lost_replies : int
         Consecutive samples without reply that end the trial.
+    max_reply_lag : int
+        Realtime: how many samples the replies may trail the SYNC before the trial ends.
     before_trial : callable, optional
         ``before_trial(u0)`` with u0 of shape (n,), called before enabling; the
         simulation uses it to start the twin at rest at ``u[0]``. ``None``: approach.
@@ -181,7 +184,7 @@ class CanPlant:
                  timing: str = "lockstep", buffer_depth: int = 32, heartbeat_period_ms: int = 50,
                  heartbeat_timeout_s: float = 0.25, following_error_m: float = 4e-3,
                  enable_timeout_s: float = 0.5, reply_timeout_s: float = 0.05,
-                 max_lost_replies: int = 20, before_trial: Callable | None = None,
+                 max_lost_replies: int = 20, max_reply_lag: int = 250, before_trial: Callable | None = None,
                  eds: str | Path = EDS_PATH, sdo_timeout_s: float = 0.3):
         if timing not in TIMING_MODES:
             raise HardwareInputError(f"timing: expected one of {TIMING_MODES}, found {timing!r}")
@@ -209,6 +212,7 @@ class CanPlant:
         self.enable_timeout_s = float(enable_timeout_s)
         self.reply_timeout_s = float(reply_timeout_s)
         self.max_lost_replies = int(max_lost_replies)
+        self.max_reply_lag = int(max_reply_lag)
         self.before_trial = before_trial
         self.eds = str(eds)
         self.sdo_timeout_s = sdo_timeout_s
@@ -225,6 +229,7 @@ class CanPlant:
         self._last_hb = {i: float("nan") for i in ids}
         self._emcy: list[tuple[int, object]] = []
         self._started = False
+        self._wake_any = False
 
     # ---- set-up ---------------------------------------------------------------------
     def start(self) -> "CanPlant":
@@ -251,6 +256,11 @@ class CanPlant:
             sdo[0x1017].raw = self.heartbeat_period_ms
             sdo[0x1006].raw = int(round(self.Ts * 1e6))
             sdo[0x6060].raw = mode
+            if mode == sm.MODE_INTERPOLATED_POSITION:     # interpolation period Ts = v 10^i s
+                sdo[0x60C2][1].raw = int(round(self.Ts * 1e3))
+                sdo[0x60C2][2].raw = -3
+            # the drive's own following-error window agrees with the adapter's check
+            sdo[0x6065].raw = int(self.units.to_increments(self.following_error_m))
             self._map_pdos(node, mode)
             self._last_hb[nid] = time.monotonic()
             node.nmt.state = "OPERATIONAL"
@@ -307,6 +317,17 @@ class CanPlant:
         rx = self._rx.get(nid)
         if not self._capturing or rx is None:
             return
+        if cnt == (rx.next_k - 1) & 0xFFFF and rx.next_k > 0:
+            # the same counter again: the drive ticked on an empty setpoint buffer (buffered
+            # mode); the later state is the one before u[k] acts
+            k = rx.next_k - 1
+            if k >= rx.N:
+                return
+            rx.repeats += 1
+            rx.done[k] = False
+            rx.sw[k], rx.pos[k] = sw, pos
+            rx.pending = k
+            return
         k = rx.next_k + ((cnt - rx.next_k) & 0xFFFF)
         if k >= rx.N:
             return
@@ -327,6 +348,8 @@ class CanPlant:
             self._complete_k = max(self._complete_k, k)
             if k >= self._wait_k:
                 self._event.set()
+        elif self._wake_any:
+            self._event.set()
 
     # ---- CiA 402 state handling over SDO -------------------------------------------
     def statusword(self, nid: int) -> int:
@@ -610,8 +633,11 @@ class CanPlant:
                     for j, nid in enumerate(self.node_ids):
                         self._send_setpoint(nid, cw, inc[k, j])
                     t_send[k] = time.perf_counter()
-                k_sent = D
+                # each node is refilled from its own progress: the drives' clocks are not
+                # locked to each other, and a node must not starve waiting for a slower one
+                k_sent = {nid: D for nid in self.node_ids}
                 self._wait_k = 0
+                self._wake_any = True
                 self._event.clear()
                 cw |= 0x10                    # bit 4 "enable ip mode": start the motion
                 for nid in self.node_ids:
@@ -621,18 +647,20 @@ class CanPlant:
                     got = self._event.wait(self.reply_timeout_s)
                     self._event.clear()
                     c = self._complete_k
-                    if got or c >= written:
+                    if c > written:
                         last_progress = time.perf_counter()
                     elif time.perf_counter() - last_progress > self.reply_timeout_s * 4:
-                        c = written     # give up on this sample: counted as lost
-                    write_rows(min(c, N - 1))
+                        c = written + 1     # give up on this sample: counted as lost
+                    # sample k is final once k+1 has come (a repeat of k comes before it)
+                    write_rows(N - 1 if c >= N - 1 else c - 1)
                     self._check_faults(written, U, lost_run)
-                    while k_sent < N and k_sent <= c + D:
-                        for j, nid in enumerate(self.node_ids):
-                            self._send_setpoint(nid, cw, inc[k_sent, j])
-                        t_send[k_sent] = time.perf_counter()
-                        k_sent += 1
-                    self._wait_k = c + 1
+                    for j, nid in enumerate(self.node_ids):
+                        seen = self._rx[nid].next_k - 1
+                        while k_sent[nid] < N and k_sent[nid] <= seen + D:
+                            self._send_setpoint(nid, cw, inc[k_sent[nid], j])
+                            t_send[k_sent[nid]] = time.perf_counter()
+                            k_sent[nid] += 1
+                self._wake_any = False
                 for nid in self.node_ids:
                     self.nodes[nid].sdo[0x6040].raw = sm.CW_ENABLE_OPERATION
             else:
@@ -657,30 +685,37 @@ class CanPlant:
                             self._event.wait(self.reply_timeout_s)
                         write_rows(k)
                     else:
-                        write_rows(max(-1, min(self._complete_k, k - 3)) if self._complete_k >= 0
-                                   else max(-1, k - 20))
+                        write_rows(self._complete_k)     # a later complete sample settles
+                        if k - written > self.max_reply_lag:  # the gaps before it as lost
+                            raise DriveFault(
+                                f"expected replies within {self.max_reply_lag} samples, found "
+                                f"the replies {k - written} samples behind the SYNC (sample {k})",
+                                kind="frames", k=k)
                 if mode == "realtime":
-                    t_end = time.perf_counter() + self.reply_timeout_s
-                    while self._complete_k < N - 1 and time.perf_counter() < t_end:
-                        time.sleep(1e-4)
+                    # let the replies still in flight arrive, as long as they keep coming
+                    last, t_last = self._complete_k, time.perf_counter()
+                    while self._complete_k < N - 1:
+                        time.sleep(2e-4)
+                        if self._complete_k != last:
+                            last, t_last = self._complete_k, time.perf_counter()
+                        elif time.perf_counter() - t_last > self.reply_timeout_s:
+                            break
                     write_rows(N - 1)
         finally:
             self._capturing = False
             if rec is not None:
                 rec.close()
         rxs = [self._rx[nid] for nid in self.node_ids]
-        t_rx = np.nanmax(np.column_stack([r.t_rx for r in rxs]), axis=1) \
-            if n > 1 else rxs[0].t_rx
+        t_rx = np.max(np.column_stack([r.t_rx for r in rxs]), axis=1)   # NaN if one is missing
         underruns = 0
         for nid in self.node_ids:
+            if mode == "buffered":
+                # repeated counters within the trial (the drive's 0x2103 also counts the
+                # ticks on the empty buffer after the last setpoint)
+                underruns += self._rx[nid].repeats
+                continue
             try:
-                n_under = int(self.nodes[nid].sdo[0x2103].raw)
-                if mode == "buffered":
-                    # the drive's clock kept ticking on an empty buffer between the last
-                    # setpoint and the stop: those ticks are after the trial, not in it
-                    ticks = int(self.nodes[nid].sdo[0x2102].raw)
-                    n_under -= (ticks - N) & 0xFFFF
-                underruns += max(n_under, 0)
+                underruns += int(self.nodes[nid].sdo[0x2103].raw)
             except Exception:
                 pass
         if mode == "buffered":

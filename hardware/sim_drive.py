@@ -13,6 +13,9 @@ itself and applies no RPDOs: canopen issues 166 and 555), this class does:
   through the twin's hydraulic chain and the slave follows;
 - publishes the master and slave positions of the laser interferometers in the
   manufacturer object 0x2100 (nm), "interferometer via the drive's analog input";
+- counts its cycles in 0x2102 (the sample index k since enable operation; in interpolated
+  position mode the number of buffered setpoints consumed, so a tick on an empty buffer
+  repeats the counter);
 - checks the following error (0x6065 window, 0x6066 time) and sends EMCY on faults.
 
 Cycle order (the time-series convention of :mod:`twin.trial`): on SYNC k the drive first
@@ -417,6 +420,7 @@ class SimulatedDrive:
             if self.k in self._fault_at:
                 self._fault(self._fault_at.pop(self.k))
                 return
+            advance = True
             if source == "sync":
                 if not self._new_target:
                     self._underruns += 1
@@ -427,11 +431,14 @@ class SimulatedDrive:
                     target = self._buffer.pop(0)
                     self._target_inc = target
                 else:
+                    # empty buffer: hold, and the next tick reports the same counter (the
+                    # setpoint about to act is still the same one)
                     self._underruns += 1
                     target = self._target_inc
+                    advance = False
             x_new = self.units.to_m(target)
             dx_max = self.v_max_m_s * self.Ts     # 0x607F: the drive limits the rate
-            x_new = float(np.clip(x_new, self._x_d - dx_max, self._x_d + dx_max))
+            x_new = min(max(x_new, self._x_d - dx_max), self._x_d + dx_max)
             if abs(x_new) > self.half_stroke_m:
                 self._fault(EMCY_POSITION_LIMIT)
                 return
@@ -447,7 +454,8 @@ class SimulatedDrive:
                     self._fault(EMCY_FOLLOWING_ERROR)
             else:
                 self._fe_count = 0
-            self.k += 1
+            if advance:
+                self.k += 1
 
     def _step(self) -> None:
         s = self.session.step(self._x_d)
