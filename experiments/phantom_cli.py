@@ -17,7 +17,11 @@ per-cylinder``) or the probe-space error mapped through the kinematic Jacobian a
 target, e_j(k) = J(P_d(k)) (P_d(k) - P_j(k)) (``--mode jacobian``, the MIMO variant
 of a lifted law: the learning matrix is blockdiag(L) times the time-varying J). Any
 :mod:`ilc` law then updates the three inputs column by column; updates are tapered in
-over the first 0.1 s so the phantom always starts at rest at u[0] = x_d[0]. The target is
+over the first 0.1 s so the phantom always starts at rest at u[0] = x_d[0]. A safeguard
+keeps the best trial: a trial that is not better (by the measurement) sends the next
+update back to the best input with the gain halved, and the gain decays by 0.85 per
+trial (both picked on breathing3d from a grid of four settings), so the input settles instead of chasing the stick-slip bursts of the seals
+(which move from trial to trial and floor the error near 0.2 mm). The target is
 padded with ``--pad`` s of rest before and after, so the hoses can be pre-loaded before
 the probe moves. The judged error is always the 3D Euclidean probe error from the 1 kHz
 ground truth, whatever the measurement.
@@ -207,10 +211,18 @@ class CameraMeasure:
         self.n_missing = 0
 
     def _identify(self, seed):
-        from twin.cameras import render_calibration_set
+        """Identify the pair from a rendered set: the same rig with a free (mocap) board."""
+        import mujoco
+        from twin.cameras import StereoRenderer, add_stereo_rig, render_calibration_set
         from vision import StereoIdentifier
-        d = mujoco_data(self.twin)
-        cs = render_calibration_set(self.renderer, d, seed=seed)
+        names = self.twin.pm.rig_names
+        spec = mujoco.MjSpec()
+        spec.modelname = "phantom_rig_identification"
+        cnames = add_stereo_rig(spec, names.rig, names.marker)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        with StereoRenderer(model, cnames, self.camera_model, seed=seed) as r:
+            cs = render_calibration_set(r, data, seed=seed)
         return StereoIdentifier(self.board).fit(cs.stereo_pairs, cs.single_left, cs.single_right).calibration_
 
     def frames(self, N: int, Ts: float) -> np.ndarray:
@@ -255,13 +267,6 @@ class CameraMeasure:
 
     def close(self):
         self.renderer.close()
-
-
-def mujoco_data(twin):
-    import mujoco
-    d = mujoco.MjData(twin.model)
-    mujoco.mj_forward(twin.model, d)
-    return d
 
 
 # ---- the learner -------------------------------------------------------------------------------
@@ -339,11 +344,25 @@ class PhantomLearner:
         u_0 = x_d, or the two-mass model's inversion per cylinder (twin.reduced).
     taper_s : float, s
         Updates are faded in over the first ``taper_s`` (rest start at u[0]).
+    backtrack : float or None
+        Safeguard: when a trial's measured e_max is not better than the best so far, the
+        next input is computed from the best trial instead, with the learning gain g
+        multiplied by ``backtrack`` (0.5); None disables it (plain u_{j+1} = f(u_j, e_j)).
+    decay : float
+        The gain g is multiplied by ``decay`` after every trial (0.85; 1 keeps it), so the
+        input settles instead of chasing stick-slip bursts that move between trials.
     progress : bool
     """
 
     def __init__(self, law=None, *, mode: str = "per-cylinder", iterations: int = 10, measure=None,
-                 initial: str = "target", taper_s: float = 0.1, progress: bool = False):
+                 initial: str = "target", taper_s: float = 0.1, backtrack: float | None = 0.5,
+                 decay: float = 0.85, progress: bool = False):
+        if backtrack is not None and not 0 < backtrack <= 1:
+            raise ValueError(f"backtrack: expected a factor in (0, 1] or None, found {backtrack!r}")
+        if not 0 < decay <= 1:
+            raise ValueError(f"decay: expected a factor in (0, 1], found {decay!r}")
+        self.backtrack = backtrack
+        self.decay = float(decay)
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, found {mode!r}")
         if not isinstance(iterations, (int, np.integer)) or iterations < 0:
@@ -385,6 +404,7 @@ class PhantomLearner:
         w = (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)[:, None]
         U, PT, emax, erms, emeas, eax, walls = [], [], [], [], [], [], []
         reason = "completed"
+        g, best = 1.0, None          # learning gain, (e_max measured, u, e) of the best trial
         bar = None
         if self.progress:
             from tqdm import tqdm
@@ -409,7 +429,14 @@ class PhantomLearner:
                 eax.append(np.abs(P_d - trial.probe_true).max(axis=0))
                 if j < self.iterations:
                     e_j = self._error(kin, P_d, x_d, P_meas, J)
-                    u_next = _apply_law(law, u_j, e_j)
+                    if self.backtrack is not None:
+                        if best is None or emeas[-1] < best[0]:
+                            best = (emeas[-1], u_j, e_j)
+                        else:
+                            g *= self.backtrack       # worse: back to the best, smaller step
+                        u_j, e_j = best[1], best[2]
+                    u_next = _apply_law(law, u_j, g * e_j)
+                    g *= self.decay
                     u_j = u_j + w * (u_next - u_j)
                     half = plant.params.master.stroke_m / 2
                     u_j = np.clip(u_j, -half, half)
@@ -430,7 +457,8 @@ class PhantomLearner:
             e_max_measured_m=np.array(emeas), e_max_axis_m=np.array(eax),
             best_iteration=int(np.nanargmin(emax_a)), reason=reason,
             settings={"law": params, "mode": self.mode, "measure": getattr(measure, "name", "custom"),
-                      "initial": self.initial, "N": N, "Ts_s": Ts}, wall_s=walls)
+                      "initial": self.initial, "N": N, "Ts_s": Ts, "backtrack": self.backtrack,
+                      "decay": self.decay}, wall_s=walls)
         self.u_learned_ = self.result_.u[self.result_.best_iteration]
         return self
 
@@ -626,7 +654,7 @@ def run_learning(args, progress: bool = True):
 
 
 def cmd_learn(args) -> int:
-    tw, tr, learner = run_learning(args, progress=not args.json or True)
+    tw, tr, learner = run_learning(args, progress=True)
     res = learner.result_
     files = []
     if args.out:
