@@ -40,15 +40,21 @@ DEFAULTS = {
 
 
 def make_target(name: str = "breathing", amplitude_m: float = 0.02, period_s: float = 5.0,
-                Ts: float = 1e-3) -> np.ndarray:
-    """One period of a target trajectory, shape (N,), m."""
+                Ts: float = 1e-3, lead_in_s: float = 0.0) -> np.ndarray:
+    """One period of a target trajectory, shape (N,), m, optionally after ``lead_in_s`` of
+    rest (time in which the learned input can pre-load the hose before the target moves;
+    the error there counts like everywhere else)."""
     if name == "breathing":
-        return trajectories.breathing(amplitude_m=amplitude_m, period_s=period_s, Ts=Ts)
-    if name == "sine":
-        return trajectories.sine(stroke_m=amplitude_m, frequency_hz=1.0 / period_s, duration_s=period_s, Ts=Ts)
-    if name == "move":
-        return trajectories.smooth_move(distance_m=amplitude_m, move_s=period_s / 2, dwell_s=period_s / 4, Ts=Ts)
-    raise ilc.ILCInputError(f"trajectory: expected one of {TRAJECTORIES}, found {name!r}")
+        y = trajectories.breathing(amplitude_m=amplitude_m, period_s=period_s, Ts=Ts)
+    elif name == "sine":
+        y = trajectories.sine(stroke_m=amplitude_m, frequency_hz=1.0 / period_s, duration_s=period_s, Ts=Ts)
+    elif name == "move":
+        y = trajectories.smooth_move(distance_m=amplitude_m, move_s=period_s / 2, dwell_s=period_s / 4, Ts=Ts)
+    else:
+        raise ilc.ILCInputError(f"trajectory: expected one of {TRAJECTORIES}, found {name!r}")
+    if not (np.isfinite(lead_in_s) and lead_in_s >= 0):
+        raise ilc.ILCInputError(f"lead_in_s: expected a finite value >= 0 s, found {lead_in_s!r}")
+    return np.r_[np.full(int(round(lead_in_s / Ts)), y[0]), y]
 
 
 def vary_friction(params: BenchParams, rel_std: float, seed: int) -> BenchParams:
@@ -158,6 +164,8 @@ def register(subparsers) -> None:
     p.add_argument("--trajectory", choices=TRAJECTORIES, default="breathing", help="target (default breathing)")
     p.add_argument("--amplitude-mm", type=float, default=20.0, help="target amplitude, mm (default 20)")
     p.add_argument("--period", type=float, default=5.0, help="target period, s (default 5)")
+    p.add_argument("--lead-in", type=float, default=0.0,
+                   help="rest before the target starts, s (default 0; 0.3 lets the input pre-load the hose)")
     p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and friction variation")
     p.add_argument("--noise-um", type=float, default=None, help="sensor noise std, um (default params: 0.5)")
     p.add_argument("--friction-variation", type=float, default=0.0,
@@ -217,7 +225,7 @@ def _over(args) -> dict:
 def _cmd_learn(args) -> int:
     t0 = time.perf_counter()
     twin = make_twin(args.hose_length, args.segments, args.seed, args.noise_um, args.friction_variation)
-    y_d = make_target(args.trajectory, args.amplitude_mm * 1e-3, args.period, twin.Ts)
+    y_d = make_target(args.trajectory, args.amplitude_mm * 1e-3, args.period, twin.Ts, args.lead_in)
     if args.plant == "can":
         try:
             from hardware import open_plant

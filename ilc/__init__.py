@@ -9,7 +9,7 @@ with ``Ts`` and ``run(u)`` returning an ndarray or an object with ``.x_slave``.
 Time-series convention: 1-D arrays sampled at ``Ts``; u[k] acts over [t_k, t_k+1),
 y[k] is measured at t_k before u[k] acts; e_j = y_d - y_j.
 """
-from .errors import ILCDivergenceError, ILCInputError
+from .errors import ILCInputError
 from .inversion import InversionILC, solve_regularised
 from .laws import DILC, ILCLaw, PDILC, PILC, gaussian_kernel, pd_correction, smooth
 from .learner import (DivergenceGuard, ILCLearner, LearnedInput, LearningResult, ReplayResult,
@@ -20,7 +20,7 @@ from .plants import LinearPlant
 from .qfilter import ZeroPhaseQ
 from .tuning import ShiftTuning, oscillation_period, tune_shift
 
-__all__ = ["ConvergenceReport", "DILC", "DivergenceGuard", "ILCDivergenceError", "ILCInputError",
+__all__ = ["ConvergenceReport", "DILC", "DivergenceGuard", "ILCInputError",
            "ILCLaw", "ILCLearner", "InversionILC", "LearnedInput", "LearningResult", "LiftedModel",
            "LinearPlant", "NormOptimalILC", "PDILC", "PILC", "ReplayResult", "ShiftTuning",
            "ZeroPhaseQ", "check_convergence", "gaussian_kernel", "learn", "load_input",

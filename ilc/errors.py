@@ -12,10 +12,6 @@ class ILCInputError(ValueError):
     """An argument given to an ILC law, model or learner is malformed or out of range."""
 
 
-class ILCDivergenceError(RuntimeError):
-    """Learning diverged and no usable input is left (raised only when asked to)."""
-
-
 def check_signal(name: str, x, *, n: int | None = None, min_len: int = 2) -> np.ndarray:
     """Return ``x`` as a 1-D float array (time on axis 0), or raise naming ``name``.
 
