@@ -66,9 +66,11 @@ class Detection:
 
 
 def spacing_px(corners: np.ndarray, board: Board) -> float:
-    """Median distance between neighbouring corners along rows, px."""
+    """Corner spacing: the smaller of the median neighbour distances along and across rows, px."""
     c = corners.reshape(board.rows, board.cols, 2)
-    return float(np.median(np.linalg.norm(np.diff(c, axis=1), axis=2)))
+    along = np.median(np.linalg.norm(np.diff(c, axis=1), axis=2))
+    across = np.median(np.linalg.norm(np.diff(c, axis=0), axis=2))
+    return float(min(along, across))
 
 
 def canonical_order(img: np.ndarray, corners: np.ndarray, board: Board) -> np.ndarray:
@@ -167,6 +169,7 @@ class ChessboardDetector:
     subpix_half_px: int | None = None
     max_grid_residual: float = 0.2
     min_lattice_score: float = -0.25
+    presmooth_sigma_px: float = 1.5
 
     def __post_init__(self):
         if not isinstance(self.board, Board):
@@ -227,13 +230,22 @@ class ChessboardDetector:
         if (corners.min() < margin or corners[:, 0].max() > w - 1 - margin
                 or corners[:, 1].max() > h - 1 - margin):
             return Detection(False, reason="board touches the image border", method=method)
-        c = corners.astype(np.float32).reshape(-1, 1, 2)
-        if coarse_half:
-            hw = int(min(coarse_half, 0.45 * sp))
-            c = cv2.cornerSubPix(img, c, (hw, hw), (-1, -1),
-                                 (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 8, 0.05))
         half = min(self._half(sp), max(2, int(0.45 * sp)))
-        c = cv2.cornerSubPix(img, c, (half, half), (-1, -1), crit).reshape(-1, 2).astype(np.float64)
+        hw = int(min(coarse_half, 0.45 * sp)) if coarse_half else 0
+        # refine on a pre-smoothed window around the board: a Gaussian of ~1.5 px removes
+        # most of cornerSubPix's pixel-phase bias on edges at an angle (0.05-0.1 px -> ~0.02 px)
+        pad = max(half, hw) + int(4 * self.presmooth_sigma_px) + 3
+        x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int) - pad, 0)
+        x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + pad + 1, [w, h])
+        roi = img[y0:y1, x0:x1]
+        if self.presmooth_sigma_px > 0:
+            roi = cv2.GaussianBlur(roi.astype(np.float32), (0, 0), self.presmooth_sigma_px)
+        c = (corners - [x0, y0]).astype(np.float32).reshape(-1, 1, 2)
+        if hw:
+            c = cv2.cornerSubPix(roi, c, (hw, hw), (-1, -1),
+                                 (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 8, 0.05))
+        c = cv2.cornerSubPix(roi, c, (half, half), (-1, -1), crit).reshape(-1, 2).astype(np.float64)
+        c += [x0, y0]
         res = grid_residual(c, self.board)
         tol = max(1.0, self.max_grid_residual * sp)
         if not np.isfinite(res) or res > tol:
