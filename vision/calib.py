@@ -180,10 +180,12 @@ class StereoCalibration:
 
 
 def coverage(corner_sets, image_size) -> np.ndarray:
-    """Fraction of each image quadrant touched by corners, shape (4,) (TL, TR, BL, BR).
+    """Share of each image corner zone touched by corners, shape (4,) (TL, TR, BL, BR).
 
-    Each quadrant is split in 4x4 cells; the value is the share of its cells holding at
-    least one corner of any view.
+    The image is cut in 8 x 8 cells; a corner zone is the 2 x 2 cells at an image
+    corner (the outer quarter in x and y). The value is the share of its 4 cells that
+    hold at least one corner of any view: 0 means no view reached that corner, where
+    the distortion is largest and least constrained.
     """
     W, H = image_size
     hit = np.zeros((8, 8), bool)
@@ -192,7 +194,7 @@ def coverage(corner_sets, image_size) -> np.ndarray:
         ix = np.clip((c[:, 0] / W * 8).astype(int), 0, 7)
         iy = np.clip((c[:, 1] / H * 8).astype(int), 0, 7)
         hit[iy, ix] = True
-    return np.array([hit[:4, :4].mean(), hit[:4, 4:].mean(), hit[4:, :4].mean(), hit[4:, 4:].mean()])
+    return np.array([hit[:2, :2].mean(), hit[:2, 6:].mean(), hit[6:, :2].mean(), hit[6:, 6:].mean()])
 
 
 @dataclass
@@ -226,6 +228,7 @@ class StereoIdentifier:
     missing_ : list of (name, reason)
         Views in which the board was not found (they are skipped).
     coverage_left_, coverage_right_ : ndarray, shape (4,)
+        See :func:`coverage`.
     per_view_errors_left_px_ : ndarray
     """
 
@@ -313,10 +316,11 @@ class StereoIdentifier:
         for vs, side in ((L, "left"), (Rt, "right")):
             cov = coverage(vs.corners, image_size)
             setattr(self, f"coverage_{side}_", cov)
-            if cov.min() < 0.25:
-                warnings.warn(f"{side} views cover the image quadrants only {np.round(cov, 2).tolist()} "
-                              "(TL, TR, BL, BR): place the board in all four corners, or the "
-                              "distortion is poorly identified", CoverageWarning, stacklevel=2)
+            if cov.min() == 0:
+                warnings.warn(f"{side} views reach the image corner zones only {np.round(cov, 2).tolist()} "
+                              "(TL, TR, BL, BR; share of the outer 1/4 x 1/4): place the board in all "
+                              "four corners, or the distortion is poorly identified",
+                              CoverageWarning, stacklevel=2)
             flags = self.single_flags
             if self.stereo_flags == "opencv-sample":
                 flags |= cv2.CALIB_FIX_ASPECT_RATIO

@@ -114,13 +114,15 @@ def grid_residual(corners: np.ndarray, board: Board) -> float:
 
 
 def lattice_check(img: np.ndarray, corners: np.ndarray, board: Board) -> float:
-    """Worst X-junction score of the corners, in [-1, 1]; near 1 on a clean true board, above -0.1 on the OpenCV sample photographs (glare), -0.45 or less for a grid shifted by one tile.
+    """Fraction of the corners that are clean chessboard X-junctions, in [0, 1].
 
-    At every inner corner the four tiles around it must form an X: the two diagonal
-    pairs each of one colour, the pairs of opposite colour, with the sign of the
-    contrast alternating with the parity of the corner (as on a chessboard). A corner
-    grid shifted by one tile (the tracker following the wrong lattice) puts its outer
-    row on the quiet zone, which fails this test.
+    At an inner corner the four tiles around it form an X: each diagonal pair is of one
+    colour (difference within a pair below half the contrast between the pairs) and the
+    sign of the contrast alternates with the parity of the corner, as on a chessboard.
+    A corner grid shifted by one tile (tracking onto the wrong lattice) puts a whole
+    outer row or column (6 or 9 of 54 corners) on the edge of the quiet zone, where one
+    pair is black/white: the fraction drops to 0.89 or less. Clean boards give 1.0;
+    glare on OpenCV's sample photographs costs at most a corner or two.
     """
     c = corners.reshape(board.rows, board.cols, 2)
     a = np.gradient(c, axis=1)   # along a row, px per corner
@@ -137,13 +139,11 @@ def lattice_check(img: np.ndarray, corners: np.ndarray, board: Board) -> float:
     pp, mm = sample(c + k * (a + b)), sample(c - k * (a + b))
     pm, mp = sample(c + k * (a - b)), sample(c - k * (a - b))
     contrast = 0.5 * (pp + mm - pm - mp)
-    span = np.maximum.reduce([pp, mm, pm, mp]) - np.minimum.reduce([pp, mm, pm, mp])
-    allv = np.concatenate([pp.ravel(), mm.ravel(), pm.ravel(), mp.ravel()])
-    span = np.maximum(span, 0.05 * (float(allv.max() - allv.min()) + 1.0))
     parity = np.where((np.add.outer(np.arange(board.rows), np.arange(board.cols)) % 2) == 0, 1.0, -1.0)
     sgn = np.sign(np.median(contrast * parity)) or 1.0
-    score = (sgn * parity * contrast - np.abs(pp - mm) / 2 - np.abs(pm - mp) / 2) / span
-    return float(np.min(score))
+    C = sgn * parity * contrast
+    ok = (C > 0) & (np.abs(pp - mm) < 0.5 * C) & (np.abs(pm - mp) < 0.5 * C)
+    return float(ok.mean())
 
 
 @dataclass
@@ -168,7 +168,7 @@ class ChessboardDetector:
     coarse_px: int = 820
     subpix_half_px: int | None = None
     max_grid_residual: float = 0.2
-    min_lattice_score: float = -0.25
+    min_lattice_score: float = 0.93
     presmooth_sigma_px: float = 1.5
 
     def __post_init__(self):
@@ -253,8 +253,9 @@ class ChessboardDetector:
                                            f"{tol:.2f} px)", method=method, grid_residual_px=res)
         lat = lattice_check(img, c, self.board)
         if lat < self.min_lattice_score:
-            return Detection(False, reason=f"corners are not all chessboard X-junctions (score {lat:.2f} "
-                                           f"< {self.min_lattice_score:.2f}; e.g. a grid shifted by a tile)",
+            return Detection(False, reason=f"only {lat * 100:.0f} % of the corners are chessboard "
+                                           f"X-junctions (< {self.min_lattice_score * 100:.0f} %; e.g. a "
+                                           "grid shifted by a tile)",
                              method=method, grid_residual_px=res)
         c = canonical_order(img, c, self.board)
         return Detection(True, c, "", method, res)
