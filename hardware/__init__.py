@@ -19,7 +19,7 @@ import uuid
 from pathlib import Path
 
 from . import cia402
-from .adapter import EDS_PATH, TIMING_MODES, CanPlant, CanTrial
+from .adapter import EDS_PATH, TIMING_MODES, CanPlant, CanTrial, bus_load
 from .errors import DriveFault, DriveTimeoutError, HardwareInputError, SafetyLimitError
 from .recorder import TrialRecorder
 from .safety import SafetyLimits, SafetyReport, check_trial
@@ -28,7 +28,7 @@ from .units import DriveUnits
 
 __all__ = ["CanPlant", "CanTrial", "DriveFault", "DriveTimeoutError", "DriveUnits", "EDS_PATH",
            "HardwareInputError", "SafetyLimitError", "SafetyLimits", "SafetyReport",
-           "TIMING_MODES", "TimingStats", "TrialRecorder", "check_trial", "cia402",
+           "TIMING_MODES", "TimingStats", "TrialRecorder", "bus_load", "check_trial", "cia402",
            "default_pressure_predictor", "open_plant"]
 
 

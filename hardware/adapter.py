@@ -120,6 +120,25 @@ class CanTrial:
             f"  recording: {self.recording}"])
 
 
+def frame_bits(n_bytes: int) -> float:
+    """Bits on the wire of a CAN 2.0A data frame with ``n_bytes`` bytes, including the
+    3-bit interframe space and worst-case bit stuffing of the stuffed fields."""
+    stuffed = 34 + 8 * n_bytes                    # SOF..CRC, the fields that are stuffed
+    return stuffed + (stuffed - 1) // 4 + 13      # + stuff bits + CRC del, ACK, EOF, IFS
+
+
+def bus_load(n_nodes: int = 1, *, rate_hz: float = 1000.0, bitrate: int = 1_000_000,
+             tpdo2: bool = True) -> float:
+    """Fraction of the bus one cycle per ``rate_hz`` needs: per node an RPDO (6 bytes),
+    TPDO1 (8) and, with the interferometer via the drive, TPDO2 (8); one SYNC (0).
+
+    >>> round(bus_load(1), 2), round(bus_load(3), 2), round(bus_load(3, tpdo2=False), 2)
+    (0.44, 1.21, 0.81)
+    """
+    per_node = frame_bits(6) + frame_bits(8) + (frame_bits(8) if tpdo2 else 0.0)
+    return (n_nodes * per_node + frame_bits(0)) * rate_hz / bitrate
+
+
 class _NodeRx:
     """Receive buffers of one node for one trial (filled by the bus thread)."""
 
@@ -176,16 +195,24 @@ class CanPlant:
     before_trial : callable, optional
         ``before_trial(u0)`` with u0 of shape (n,), called before enabling; the
         simulation uses it to start the twin at rest at ``u[0]``. ``None``: approach.
+    interferometer : "drive" or callable
+        Where x_master and x_slave come from. ``"drive"``: TPDO2 of each node (0x2100,
+        the simulated drive, or a drive that reads the interferometer on an analog
+        input). A callable ``f(node_id) -> (x_master_m, x_slave_m)`` is asked in the bus
+        thread when the node's TPDO1 of a sample arrives (a separate interferometer
+        reader holding its latest value); TPDO2 is then not mapped, which also saves
+        bus load (see :func:`bus_load`).
     """
 
     def __init__(self, network: canopen.Network, *, node_ids=(1,), Ts: float = 1e-3,
                  units: DriveUnits | None = None, limits: SafetyLimits | None = None,
                  pressure_predictor: Callable | None = None, record_dir: Path | None = None,
                  timing: str = "lockstep", buffer_depth: int = 32, heartbeat_period_ms: int = 50,
-                 heartbeat_timeout_s: float = 0.25, following_error_m: float = 4e-3,
-                 enable_timeout_s: float = 0.5, reply_timeout_s: float = 0.05,
+                 heartbeat_timeout_s: float = 0.5, following_error_m: float = 4e-3,
+                 enable_timeout_s: float = 0.5, reply_timeout_s: float = 0.2,
                  max_lost_replies: int = 20, max_reply_lag: int = 250, before_trial: Callable | None = None,
-                 eds: str | Path = EDS_PATH, sdo_timeout_s: float = 0.3):
+                 eds: str | Path = EDS_PATH, sdo_timeout_s: float = 0.3,
+                 interferometer="drive"):
         if timing not in TIMING_MODES:
             raise HardwareInputError(f"timing: expected one of {TIMING_MODES}, found {timing!r}")
         ids = tuple(int(i) for i in node_ids)
@@ -216,6 +243,11 @@ class CanPlant:
         self.before_trial = before_trial
         self.eds = str(eds)
         self.sdo_timeout_s = sdo_timeout_s
+        if not (interferometer == "drive" or callable(interferometer)):
+            raise HardwareInputError(
+                f"interferometer: expected 'drive' or a callable, found {interferometer!r}")
+        self.interferometer = interferometer
+        self._tpdo2 = interferometer == "drive"
         self.nodes: dict[int, canopen.RemoteNode] = {}
         self.trial_index = 0
         self.last_trial: CanTrial | None = None
@@ -291,10 +323,13 @@ class CanPlant:
         for t in (t1, t2):
             t.trans_type = 1
             t.enabled = True
+        t2.enabled = self._tpdo2
         node.rpdo.save()
         node.tpdo.save()
         # our own decoders are faster than canopen's per-variable PdoMap callbacks
         for t, cb in ((t1, self._on_tpdo1), (t2, self._on_tpdo2)):
+            if not t.enabled:
+                continue
             self.network.unsubscribe(t.cob_id, t.on_message)
             self.network.subscribe(t.cob_id, cb)
         node._rpdo_cob = r.cob_id
@@ -327,6 +362,9 @@ class CanPlant:
             rx.done[k] = False
             rx.sw[k], rx.pos[k] = sw, pos
             rx.pending = k
+            if not self._tpdo2:
+                xm, xs = self.interferometer(nid)
+                self._complete(rx, k, int(round(xm * 1e9)), int(round(xs * 1e9)))
             return
         k = rx.next_k + ((cnt - rx.next_k) & 0xFFFF)
         if k >= rx.N:
@@ -334,6 +372,9 @@ class CanPlant:
         rx.sw[k], rx.pos[k], rx.got1[k] = sw, pos, True
         rx.pending = k
         rx.next_k = k + 1
+        if not self._tpdo2:
+            xm, xs = self.interferometer(nid)
+            self._complete(rx, k, int(round(xm * 1e9)), int(round(xs * 1e9)))
 
     def _on_tpdo2(self, can_id, data, timestamp):
         nid = self._nid_of(can_id, 1)
@@ -341,7 +382,10 @@ class CanPlant:
         if not self._capturing or rx is None or rx.pending < 0:
             return
         k, rx.pending = rx.pending, -1
-        rx.ym[k], rx.ys[k] = _TPDO2.unpack(bytes(data[:8]))
+        self._complete(rx, k, *_TPDO2.unpack(bytes(data[:8])))
+
+    def _complete(self, rx: _NodeRx, k: int, ym_nm: int, ys_nm: int) -> None:
+        rx.ym[k], rx.ys[k] = ym_nm, ys_nm
         rx.t_rx[k] = time.perf_counter()
         rx.done[k] = True
         if all(r.done[k] for r in self._rx.values()):

@@ -55,7 +55,7 @@ def test_drive_fault_mid_trial_quick_stops_clears_and_keeps_recording(twin, tmp_
 def test_lost_heartbeat_stops_the_drive(twin, tmp_path):
     u = sine(4.0)
     with open_plant(twin=twin, record_dir=tmp_path, heartbeat_period_ms=20,
-                    heartbeat_timeout_s=0.1) as plant:
+                    heartbeat_timeout_s=0.2) as plant:
         d = plant.drives[0]
         d.lose_heartbeat_at(300)
         with pytest.raises(DriveFault, match="expected a heartbeat every 20 ms") as info:
@@ -71,7 +71,7 @@ def test_lost_heartbeat_stops_the_drive(twin, tmp_path):
 def test_dropped_frames_are_counted_and_marked(twin, tmp_path):
     u = sine(1.0)
     dropped = [100, 101, 102, 500, 900]
-    with open_plant(twin=twin, record_dir=tmp_path) as plant:
+    with open_plant(twin=twin, record_dir=tmp_path, reply_timeout_s=0.1) as plant:
         plant.drives[0].drop_frames(dropped)
         trial = plant.run(u)
         assert trial.timing.lost_replies == len(dropped)

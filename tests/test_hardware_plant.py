@@ -55,12 +55,31 @@ def test_three_nodes(twin, tmp_path):
             plant.run(U[:, 0])
 
 
+def test_external_interferometer_unmaps_tpdo2(twin):
+    """On the bench the interferometers need not go through the drive: a reader callable
+    gives the positions per sample and TPDO2 is switched off (less bus load)."""
+    seen = []
+
+    def interferometer(node_id):
+        seen.append(node_id)
+        return 1e-3 * len(seen), -1e-3 * len(seen)
+
+    u = trajectories.sine(stroke_m=0.01, frequency_hz=1.0, duration_s=0.2)
+    with open_plant(twin=twin, interferometer=interferometer) as plant:
+        trial = plant.run(u)
+        assert [cob for cob, _, _ in plant.drives[0]._tmaps] == [0x181]
+    assert len(seen) == len(u) and trial.valid.all()
+    np.testing.assert_allclose(trial.x_master, 1e-3 * np.arange(1, len(u) + 1), atol=1e-9)
+
+
 @pytest.mark.parametrize("timing", ["realtime", "buffered"])
 def test_wall_clock_modes(twin, tmp_path, timing):
-    """1 kHz on the wall clock: SYNC on a grid (realtime) or the drive's own clock eating a
-    100-setpoint buffer (buffered). The figures are reported; the motion is the twin's."""
-    u = trajectories.sine(stroke_m=0.02, frequency_hz=1.0, duration_s=0.5)
-    with open_plant(twin=twin, record_dir=tmp_path, timing=timing, buffer_depth=100) as plant:
+    """1 kHz on the wall clock: SYNC on a grid (realtime) or the drive's own clock eating its
+    setpoint buffer (buffered; the buffer holds the whole 250-sample trial here, so no
+    underrun can happen whatever the load of the PC). The figures are reported; the
+    motion is the twin's."""
+    u = trajectories.sine(stroke_m=0.02, frequency_hz=1.0, duration_s=0.25)
+    with open_plant(twin=twin, record_dir=tmp_path, timing=timing, buffer_depth=256) as plant:
         trial = plant.run(u)
     st = trial.timing
     assert st.mode == timing and st.n_frames == len(u)

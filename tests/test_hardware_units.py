@@ -102,3 +102,72 @@ def test_timing_counts_late_and_missed_frames_known_answer():
     assert st.jitter_max_s == pytest.approx(2.5e-3, abs=3e-5)
     assert st.rate_hz == pytest.approx(1000.0, rel=1e-3)
     assert "late 5, missed 4, lost replies 2" in st.summary()
+
+
+def _fake_plant(N, interferometer="drive"):
+    """A CanPlant fed by hand with TPDO frames (no bus): the receive logic alone."""
+    import struct
+    from types import SimpleNamespace
+
+    from hardware import CanPlant
+    from hardware.adapter import _NodeRx
+    plant = CanPlant(network=None, interferometer=interferometer)
+    plant.nodes = {1: SimpleNamespace(_tpdo_cobs=(0x181, 0x281))}
+    plant._rx = {1: _NodeRx(N)}
+    plant._capturing = True
+
+    def frame(counter, pos, ym=0, ys=0):
+        plant._on_tpdo1(0x181, struct.pack("<HiH", 0x0237, pos, counter), 0.0)
+        if interferometer == "drive":
+            plant._on_tpdo2(0x281, struct.pack("<ii", ym, ys), 0.0)
+    return plant, frame
+
+
+def test_repeated_counter_is_an_underrun_and_keeps_the_later_state():
+    plant, frame = _fake_plant(4)
+    frame(0, 10, 100, 200)
+    frame(1, 11, 101, 201)
+    frame(1, 12, 102, 202)          # empty buffer: same counter, a later state
+    frame(2, 13, 103, 203)
+    frame(3, 14, 104, 204)
+    frame(4, 15, 105, 205)          # beyond the trial: ignored
+    rx = plant._rx[1]
+    assert rx.repeats == 1 and rx.done.all()
+    assert rx.pos.tolist() == [10, 12, 13, 14] and rx.ys.tolist() == [200, 202, 203, 204]
+    assert plant._complete_k == 3
+
+
+def test_lost_frame_leaves_a_gap_and_counter_wraps():
+    plant, frame = _fake_plant(70000)
+    rx = plant._rx[1]
+    rx.next_k = 65535
+    frame(65535 & 0xFFFF, 1)
+    frame(0, 2)                     # 65536 wraps to 0
+    frame(2, 3)                     # 65537 lost
+    assert rx.done[65535] and rx.done[65536] and not rx.done[65537] and rx.done[65538]
+
+
+def test_external_interferometer_source():
+    calls = []
+
+    def interferometer(node_id):
+        calls.append(node_id)
+        return 0.001, -0.002
+
+    plant, frame = _fake_plant(2, interferometer=interferometer)
+    frame(0, 5)
+    frame(1, 6)
+    rx = plant._rx[1]
+    assert calls == [1, 1] and rx.done.all()
+    assert rx.ym.tolist() == [1_000_000, 1_000_000] and rx.ys.tolist() == [-2_000_000] * 2
+    with pytest.raises(HardwareInputError, match="interferometer"):
+        from hardware import CanPlant
+        CanPlant(network=None, interferometer="laser")
+
+
+def test_bus_load_known_answer():
+    from hardware import bus_load
+    from hardware.adapter import frame_bits
+    assert (frame_bits(0), frame_bits(8)) == (55, 135)          # worst-case stuffing
+    assert bus_load(1) == pytest.approx((115 + 2 * 135 + 55) / 1000)
+    assert bus_load(3) > 1.0 > bus_load(3, tpdo2=False)
