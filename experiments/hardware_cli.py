@@ -195,12 +195,19 @@ def cmd_bench(args) -> int:
     rows = bench_modes(modes, args.duration, args.nodes, args.buffer_depth, args.record_dir,
                        progress=not args.json)
     if args.json:
+        from hardware import bus_load
         print(json.dumps(_clean({"duration_s": args.duration, "nodes": args.nodes,
+                                 "bus_load_1mbit": bus_load(args.nodes),
+                                 "bus_load_1mbit_without_tpdo2": bus_load(args.nodes, tpdo2=False),
                                  "modes": rows})))
     else:
         print(f"virtual bus, {args.nodes} simulated drive(s), {args.duration:g} s sine per mode "
               f"(1 kHz target):")
         print(_bench_table(rows))
+        from hardware import bus_load
+        print(f"  CAN bus load at 1 kHz and 1 Mbit/s (worst-case stuffing): "
+              f"{bus_load(args.nodes):.0%} with the interferometers via the drive (TPDO2), "
+              f"{bus_load(args.nodes, tpdo2=False):.0%} without")
         if nodes_failed := [r for r in rows if "failed" in r]:
             print(f"  {len(nodes_failed)} mode(s) failed: the simulated drives share one Python "
                   f"process (GIL); on a loaded PC they may not keep 1 kHz on the wall clock")

@@ -11,6 +11,32 @@ python-can bus, backed by ``twin``; ``interface="socketcan", channel="can0"`` ta
 the real drives. The adapter (:mod:`hardware.adapter`) never imports the twin; this
 module does, only for the simulated drive and for the default pressure predictor
 (:func:`twin.reduced.predict_peak_pressure`).
+
+Modules: :mod:`~hardware.adapter` (the plant: NMT, PDO mapping, CiA 402 over SDO, the
+cyclic exchange, faults), :mod:`~hardware.sim_drive` (the simulated drive),
+:mod:`~hardware.cia402` (state machine tables), :mod:`~hardware.safety` (checks before
+motion), :mod:`~hardware.timing` (jitter, late/missed frames), :mod:`~hardware.recorder`
+(crash-safe CSV), :mod:`~hardware.units` (metres <-> increments), ``drive.eds`` (the
+object dictionary).
+
+What a deployment on the real bench needs
+-----------------------------------------
+- **Timing**: the paper runs the 1 kHz loop on a real-time system. On a PC either use
+  ``timing="buffered"`` with a drive that has an interpolated-position buffer (0x60C4;
+  PC latencies up to ``buffer_depth`` ms are hidden, underruns are counted), or run
+  ``timing="realtime"`` on a PREEMPT_RT kernel with SocketCAN and an isolated core; each
+  trial reports the achieved rate, jitter and late/missed frames
+  (``hydrotwin hardware bench`` prints them for the virtual bus).
+- **Bus load**: at 1 kHz and 1 Mbit/s one node needs 44 % of the bus (RPDO, SYNC, two
+  TPDOs); three nodes with the interferometers through the drives need 121 %, which does
+  not fit: read the interferometers separately (``interferometer=callable``, 81 %), or
+  use two buses (:func:`bus_load`).
+- **Watchdogs on the drive**: the adapter stops the drives on any exception in the
+  caller (context manager), but if the PC itself dies only the drive can stop: configure
+  its heartbeat consumer (0x1016) on the master's heartbeat and its SYNC/abort
+  connection reaction (0x6007) to quick stop. The simulated drive does not model these.
+- **Units**: the adapter reads 0x608F and 0x6092 and refuses to run if they disagree with
+  the configured 5 mm lead and 10000 increments per revolution.
 """
 from __future__ import annotations
 

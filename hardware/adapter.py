@@ -688,7 +688,7 @@ class CanPlant:
                     self.nodes[nid].sdo[0x6040].raw = cw
                 last_progress = time.perf_counter()
                 while written < N:
-                    got = self._event.wait(self.reply_timeout_s)
+                    self._event.wait(self.reply_timeout_s)
                     self._event.clear()
                     c = self._complete_k
                     if c > written:

@@ -3,7 +3,6 @@
 The simulated drive logs the number of each transition it makes (CiA 402 numbering,
 :mod:`hardware.cia402`); the adapter's own view comes from the statusword over SDO.
 """
-import numpy as np
 import pytest
 
 from hardware import cia402 as sm, open_plant
