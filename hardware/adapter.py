@@ -224,6 +224,19 @@ class CanPlant:
         if not (isinstance(buffer_depth, int) and 1 <= buffer_depth <= 256):
             raise HardwareInputError(
                 f"buffer_depth: expected an integer in 1..256, found {buffer_depth!r}")
+        for name, value in (("heartbeat_timeout_s", heartbeat_timeout_s),
+                            ("following_error_m", following_error_m),
+                            ("enable_timeout_s", enable_timeout_s),
+                            ("reply_timeout_s", reply_timeout_s), ("sdo_timeout_s", sdo_timeout_s)):
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise HardwareInputError(f"{name}: expected a finite value > 0, found {value!r}")
+        if not (isinstance(heartbeat_period_ms, int) and 1 <= heartbeat_period_ms <= 65535):
+            raise HardwareInputError(
+                f"heartbeat_period_ms: expected an integer in 1..65535 ms, found {heartbeat_period_ms!r}")
+        if heartbeat_timeout_s * 1e3 <= heartbeat_period_ms:
+            raise HardwareInputError(
+                f"heartbeat_timeout_s: expected more than one heartbeat period "
+                f"({heartbeat_period_ms} ms), found {heartbeat_timeout_s!r} s")
         self.network = network
         self.node_ids = ids
         self.Ts = float(Ts)
@@ -273,7 +286,7 @@ class CanPlant:
             node.sdo.RESPONSE_TIMEOUT = self.sdo_timeout_s
             self.nodes[nid] = node
             self.network.subscribe(0x700 + nid, self._on_heartbeat)
-            node.emcy.add_callback(lambda err, nid=nid: self._emcy.append((nid, err)))
+            node.emcy.add_callback(self._emcy_callback(nid))
             node.nmt.state = "PRE-OPERATIONAL"
             try:
                 node.nmt.wait_for_heartbeat(timeout=max(1.0, 3 * self.heartbeat_timeout_s))
@@ -336,6 +349,12 @@ class CanPlant:
         node._tpdo_cobs = (t1.cob_id, t2.cob_id)
 
     # ---- bus callbacks (the network's receive thread) --------------------------------
+    def _emcy_callback(self, nid: int):
+        def on_emcy(err):
+            if err.code & 0xFF00:             # 0x00xx is "error reset / no error"
+                self._emcy.append((nid, err))
+        return on_emcy
+
     def _on_heartbeat(self, can_id, data, timestamp):
         self._last_hb[can_id - 0x700] = time.monotonic()
 

@@ -39,8 +39,6 @@ class SafetyLimits:
         Rated gauge pressure of all components (paper: 10 bar).
     accel_window : int
         Samples h of the acceleration estimate.
-    start_tolerance_m : float, m
-        How far u[0] may be from the current position (0 or inf disables).
     """
 
     half_stroke_m: float = 0.1
@@ -48,6 +46,15 @@ class SafetyLimits:
     a_max_m_s2: float = 5.0
     p_rated_Pa: float = 10.0e5
     accel_window: int = 5
+
+    def __post_init__(self):
+        for name in ("half_stroke_m", "v_max_m_s", "a_max_m_s2", "p_rated_Pa"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float, np.floating)) and np.isfinite(v) and v > 0):
+                raise HardwareInputError(f"{name}: expected a finite value > 0, found {v!r}")
+        h = self.accel_window
+        if not isinstance(h, (int, np.integer)) or isinstance(h, bool) or h < 1:
+            raise HardwareInputError(f"accel_window: expected an integer >= 1, found {h!r}")
 
     @classmethod
     def from_params(cls, params) -> "SafetyLimits":

@@ -171,3 +171,21 @@ def test_bus_load_known_answer():
     assert (frame_bits(0), frame_bits(8)) == (55, 135)          # worst-case stuffing
     assert bus_load(1) == pytest.approx((115 + 2 * 135 + 55) / 1000)
     assert bus_load(3) > 1.0 > bus_load(3, tpdo2=False)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"timing": "fast"}, "timing: expected one of"), ({"node_ids": (1, 1)}, "node_ids"),
+    ({"node_ids": (0,)}, "node_ids"), ({"reply_timeout_s": 0.0}, "reply_timeout_s"),
+    ({"heartbeat_period_ms": 100, "heartbeat_timeout_s": 0.05}, "more than one heartbeat"),
+    ({"buffer_depth": 0}, "buffer_depth")])
+def test_plant_settings_checked(kw, match):
+    from hardware import CanPlant
+    with pytest.raises(HardwareInputError, match=match):
+        CanPlant(network=None, **kw)
+
+
+def test_safety_limits_checked():
+    with pytest.raises(HardwareInputError, match="v_max_m_s"):
+        SafetyLimits(v_max_m_s=-1.0)
+    with pytest.raises(HardwareInputError, match="accel_window"):
+        SafetyLimits(accel_window=0)
