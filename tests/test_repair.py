@@ -25,7 +25,7 @@ EFFECTS = {
     "backlash": {"motor.backlash_m": 300e-6},
     "dead_time": {"motor.dead_time_s": 0.012},
     "hose_mode": {"hose.segments": 10},
-    "air_compliance": {"hose.air_fraction": 0.01},
+    "air_compliance": {"hose.air_fraction": 0.003},
     "asymmetric_friction": {"friction_slave.dF_dir_N": 20.0, "friction_master.dF_dir_N": 10.0},
 }
 

@@ -98,7 +98,7 @@ LIBRARY: dict[str, Effect] = {e.name: e for e in (
            refit=("friction_slave.F_c_N", "hose.E_wall_Pa", "load.c_L_Ns_m")),
     Effect("air_compliance",
            "free air trapped in the lines: softer, pressure-dependent stiffness",
-           (("hose.air_fraction", 0.003, 0.0, 0.05),),
+           (("hose.air_fraction", 0.002, 0.0, 0.02),),
            refit=("friction_slave.F_c_N", "hose.E_wall_Pa")),
     Effect("asymmetric_friction",
            "seal friction differs with direction: Coulomb F_c +- dF/2",

@@ -5,14 +5,17 @@
    judged part is predicted from the command alone.
 2. Fit the declared model (:data:`twin.fit.BASELINE`) by free-run error.
 3. Diagnose the judged residual (:mod:`twin.residual`). If it is white, stop.
-4. Rank the candidate effects by their *sensitivity share*: the share of the fitted
+4. Rank the library's effects by their *sensitivity share*: the share of the fitted
    part's residual that the change of the simulation caused by switching the effect on
-   (together with its refitted baseline parameters) explains in a linear least-squares
-   sense - one Gauss-Newton step per effect, one simulation each. The SINDy fallback is
-   a candidate too (its terms from :mod:`twin.sindy`).
-5. Fit the best ``n_screen`` candidates for real; keep the one with the lowest held-out
-   error if it cuts the held-out *excess* rms (above the noise floor) by at least
-   ``min_gain + penalty * n_params`` (the complexity penalty). Else stop: nothing helps.
+   (one column per effect parameter, beside the columns of the refitted baseline
+   parameters) explains in a linear least-squares sense - one Gauss-Newton step per
+   effect, one simulation per parameter.
+5. Fit the best ``n_screen`` candidates for real (all baseline parameters refitted with
+   them); keep the one with the lowest held-out error if it cuts the held-out *excess*
+   rms (above the noise floor) by at least ``min_gain + penalty * n_params`` (the
+   complexity penalty). Only if no named effect pays off is the generic fallback tried:
+   SINDy terms of the residual force (:mod:`twin.sindy`), refitted the same way and held
+   to the same test. Else stop: nothing helps.
 6. Repeat from 3 up to ``max_effects``. Finally refit everything added together.
 
 ``unexplained_residual`` is true when the judged residual is still not white at the end.
@@ -292,6 +295,11 @@ class Repair:
         j = self._jslice
         return ys[j], ym[j]
 
+    def _gain(self, rms_old: float, rms_new: float) -> float:
+        """Relative cut of the held-out excess rms (above the noise floor)."""
+        ex_old, ex_new = self._excess(rms_old), self._excess(rms_new)
+        return 1.0 - ex_new / ex_old if ex_old > 0 else 0.0
+
     def _excess(self, rms: float) -> float:
         return float(np.sqrt(max(rms ** 2 - self.sigma_ ** 2, 0.0)))
 
@@ -300,12 +308,13 @@ class Repair:
         best = None
         choices = [dict()] if not eff.discrete else [
             {path: v} for path, vs in eff.discrete.items() for v in vs]
-        if len(choices) > 1:  # pick the discrete choice by a plain simulation first
-            n = self._n_fit
+        if len(choices) > 1:  # pick the discrete choice by a short fit of its refit set
             errs = []
             for ch in choices:
-                ys, _ = simulate(eff.switch_on(p, ch), self._u[:n])
-                e = float(np.mean((ys - self._xs[:n]) ** 2))
+                q = eff.switch_on(p, ch)
+                f = FreeRunFit(baseline_parameters(q, eff.refit), max_nfev=6).fit(
+                    q, self._u, self._xs, self._xm, n_fit=self._n_fit)
+                e = f.result_.rms_fit_m
                 errs.append(e if np.isfinite(e) else np.inf)
             choices = [choices[int(np.argmin(errs))]]
         for ch in choices:
@@ -354,12 +363,16 @@ class Repair:
         cols = []
         choices = [dict()] if not eff.discrete else [
             {path: vs[len(vs) // 2]} for path, vs in eff.discrete.items()]
+        probes = []
         for ch in choices:
-            q = eff.switch_on(p, ch)
-            if not eff.parameters and not ch:
-                continue
+            if ch:
+                probes.append(set_params(p, ch))
+        for f in eff.fit_parameters(p):  # one column per parameter, at a probe value
+            v = f.x0 if f.x0 != 0 else 0.2 * f.hi
+            probes.append(set_params(p, {f.path: v}))
+        for q in probes:
             try:
-                ys, _ = simulate(q, self._u[:n])
+                ys, _ = simulate(q.validate(), self._u[:n])
             except ValueError:
                 continue
             if np.all(np.isfinite(ys)):
@@ -473,10 +486,6 @@ class Repair:
                 if name in added:
                     continue
                 cands.append((self._sensitivity_share(p, eff, r_fit, base_cols, ys_fit), eff))
-            if self.sindy and "sindy" not in added:
-                se = self._sindy_effect(p, r_fit)
-                if se is not None:
-                    cands.append((self._sensitivity_share(p, se, r_fit, base_cols, ys_fit), se))
             cands.sort(key=lambda c: -c[0])
             diag_share = {c.effect: c.score for c in diag.candidates}
             best = None
@@ -492,11 +501,25 @@ class Repair:
                     best = (eff, q, vals, rms_q, share)
             for share, eff in cands[n_try:]:
                 tried.append({"round": rnd, "effect": eff.name, "share": share})
+            if best is not None:
+                eff, q, vals, rms_q, share = best
+                gain = self._gain(rms, rms_q)
+            if (best is None or gain < self.min_gain + self.penalty * eff.n_params) \
+                    and self.sindy and "sindy" not in added:
+                # no named effect pays off: the generic fallback (sparse force terms)
+                se = self._sindy_effect(p, r_fit)
+                if se is not None:
+                    share_s = self._sensitivity_share(p, se, r_fit, base_cols, ys_fit)
+                    q_s, vals_s, rms_s = self._fit_effect(p, se, added)
+                    self._log(f"round {rnd}: sindy {rms_s * 1e6:.2f} um")
+                    tried.append({"round": rnd, "effect": "sindy", "share": share_s,
+                                  "heldout_rms_m": rms_s, "values": vals_s})
+                    if best is None or rms_s < best[3]:
+                        best = (se, q_s, vals_s, rms_s, share_s)
             if best is None:
                 break
             eff, q, vals, rms_q, share = best
-            ex_old, ex_new = self._excess(rms), self._excess(rms_q)
-            gain = 1.0 - ex_new / ex_old if ex_old > 0 else 0.0
+            gain = self._gain(rms, rms_q)
             if gain < self.min_gain + self.penalty * eff.n_params:
                 break
             steps.append(RepairStep(
