@@ -32,6 +32,13 @@ def test_cli_writes_files_and_model_reproduces_prediction(tmp_path, capsys):
     pred = read_recording(out / "prediction.csv", required=("t", "x_slave_after"))
     xs, _ = simulate(p, rec["u"])
     np.testing.assert_allclose(xs, pred["x_slave_after"], atol=1e-8)
+    # and through the other command: hydrotwin simulate --model --input
+    sim_out = tmp_path / "pred.csv"
+    assert main(["simulate", "--model", str(out / "model.toml"), "--input", str(data),
+                 "--out", str(sim_out), "--no-noise"]) == 0
+    capsys.readouterr()
+    sim = read_recording(sim_out, required=("t", "x_slave"))
+    np.testing.assert_allclose(sim["x_slave"], pred["x_slave_after"], atol=1e-8)
 
 
 def test_cli_bad_input(tmp_path, capsys):
