@@ -69,6 +69,10 @@ class TimingStats:
         rate = (n - 1) / (t[-1] - t[0])
         if mode == "lockstep":
             dev = dt - float(np.mean(dt))          # no grid: spread of the period
+        elif mode == "buffered":
+            # the drive's clock has its own phase: grid through the median offset
+            off = t - np.arange(n) * Ts
+            dev = off - float(np.median(off))
         else:
             dev = t - (t[0] + np.arange(n) * Ts)
         late = int(np.sum(dev > late_fraction * Ts)) if mode != "lockstep" else 0
