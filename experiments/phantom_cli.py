@@ -76,7 +76,7 @@ def load_target(waveform: str | None = None, trace=None, *, duration_s: float | 
         return W.ramp_in(tr, 1.0)
     name = waveform or "breathing3d"
     kw = {} if duration_s is None else {"duration_s": duration_s}
-    if name == "irregular" and duration_s is not None:
+    if name in ("irregular", "hysteresis") and duration_s is not None:
         kw = {"cycles": max(1, int(round(duration_s / 5.0)))}
     return W.make(name, **kw)
 

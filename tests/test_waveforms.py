@@ -196,3 +196,13 @@ def test_trace_roundtrip_and_ramp(tmp_path):
     np.testing.assert_allclose(r.d[0], 0.0)
     np.testing.assert_allclose(r.d[-1], 0.0)
     assert np.abs(np.diff(r.d, axis=0)).max() < 1e-4
+
+
+@pytest.mark.parametrize("name", sorted(W.WAVEFORMS))
+def test_every_builtin_waveform_is_playable_from_rest(name):
+    tr = W.make(name)
+    chk = W.check(tr)
+    assert chk.ok, chk.messages
+    v = np.diff(tr.d, axis=0) / tr.Ts
+    assert np.abs(tr.d[0]).max() < 1e-12
+    assert np.abs(v[0]).max() < 1e-3 and np.abs(v[-1]).max() < 1e-3    # m/s: starts and ends at rest

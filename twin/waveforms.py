@@ -167,7 +167,7 @@ def sawtooth(amplitude_m=(0.02, 0.005, 0.005), period_s: float = 5.0, rise_fract
     c = _cycle(t, tau)
     s = np.where(c < rise_fraction, c / rise_fraction, (1 - c) / (1 - rise_fraction))
     tr = _shape(s, amplitude_m, f"sawtooth {1 / tau:g} Hz", Ts)
-    return smooth(tr, smooth_s) if smooth_s else tr
+    return _smooth_from_rest(tr, smooth_s) if smooth_s else tr
 
 
 def sharkfin(amplitude_m=(0.02, 0.005, 0.005), period_s: float = 5.0, rise_fraction: float = 0.6,
@@ -186,17 +186,43 @@ def sharkfin(amplitude_m=(0.02, 0.005, 0.005), period_s: float = 5.0, rise_fract
     fall = 0.5 + 0.5 * np.cos(np.pi * f)
     s = np.where(c < rise_fraction, rise, fall)
     tr = _shape(s, amplitude_m, f"sharkfin {1 / tau:g} Hz", Ts)
-    return smooth(tr, smooth_s) if smooth_s else tr
+    return _smooth_from_rest(tr, smooth_s) if smooth_s else tr
+
+
+def _smooth_from_rest(traj: Trajectory3D, sigma_s: float) -> Trajectory3D:
+    """Gaussian smoothing of a profile that starts and ends at 0 with corners: 4 sigma of
+    rest is added on both sides first, so the result starts and ends at rest."""
+    n = int(np.ceil(4 * sigma_s / traj.Ts))
+    z = np.zeros((n, 3))
+    d = gaussian_filter1d(np.concatenate([z, traj.d, z]), sigma_s / traj.Ts, axis=0, mode="constant")
+    return Trajectory3D(d - d[0], traj.Ts, traj.name, None, dict(traj.meta))
 
 
 def hysteresis(amplitude_m=(0.02, 0.005, 0.005), period_s: float = 5.0, n: int = 1,
-               lag_rad=(0.0, np.pi / 4, np.pi / 2), duration_s: float | None = None,
-               Ts: float = 1e-3) -> Trajectory3D:
-    """3D hysteresis loop: a Lujan cycle per axis with phase lags, so inhale and exhale
-    take different paths (a closed loop in space)."""
-    tr = lujan(amplitude_m, period_s, n, duration_s, Ts, lag_rad)
-    tr.name = f"hysteresis loop {1 / period_s:g} Hz"
-    return tr
+               lag_rad=(0.0, np.pi / 4, np.pi / 2), cycles: int = 2, Ts: float = 1e-3) -> Trajectory3D:
+    """3D hysteresis loop: ``cycles`` Lujan cycles per axis, each axis delayed by its phase
+    lag, so inhale and exhale take different paths (a closed loop in space).
+
+    Every axis starts and ends at rest (an axis is at 0 before its delay and after its
+    cycles), so the trace is playable as it is; it lasts cycles*tau + max delay.
+    """
+    tau = _period(period_s)
+    a = _amp("amplitude_m", amplitude_m)
+    lag = np.broadcast_to(np.asarray(lag_rad, dtype=float), (3,))
+    if np.any(lag < 0) or not np.all(np.isfinite(lag)):
+        raise TwinInputError(f"lag_rad: expected 3 finite lags >= 0 rad, found {lag.tolist()}")
+    if not isinstance(n, (int, np.integer)) or not 1 <= n <= 6:
+        raise TwinInputError(f"n: expected an integer in 1..6, found {n!r}")
+    if not isinstance(cycles, (int, np.integer)) or cycles < 1:
+        raise TwinInputError(f"cycles: expected an integer >= 1, found {cycles!r}")
+    delay = lag / (2 * np.pi) * tau
+    t = _t(cycles * tau + delay.max() + Ts, Ts)
+    d = np.zeros((len(t), 3))
+    for i in range(3):
+        tt = t - delay[i]
+        on = (tt >= 0) & (tt <= cycles * tau)
+        d[on, i] = a[i] * (1 - np.cos(np.pi * tt[on] / tau) ** (2 * n))
+    return Trajectory3D(d, Ts, f"hysteresis loop {1 / tau:g} Hz")
 
 
 def with_drift(traj: Trajectory3D, rate_m_s=(0.5e-3 / 60, 0.0, 0.0)) -> Trajectory3D:
@@ -541,10 +567,11 @@ def check(traj: Trajectory3D, kin: PhantomKinematics | None = None, params=None,
     a = np.diff(x, 2, axis=0) / traj.Ts ** 2 if traj.N > 2 else np.zeros((1, 3))
     vlim = p.motor.v_max_m_s if v_max_m_s is None else v_max_m_s
     alim = p.motor.a_max_m_s2 if a_max_m_s2 is None else a_max_m_s2
-    for arr, lim, what, unit in ((v, vlim, "velocity", "m/s"), (a, alim, "acceleration", "m/s^2")):
+    for arr, lim, what, unit, art in ((v, vlim, "velocity", "m/s", "a"),
+                                      (a, alim, "acceleration", "m/s^2", "an")):
         k, c = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
         if abs(arr[k, c]) > lim:
-            msgs.append(f"{traj.name}: cylinder {c + 1} needs a {what} of {arr[k, c]:.4g} {unit} "
+            msgs.append(f"{traj.name}: cylinder {c + 1} needs {art} {what} of {arr[k, c]:.4g} {unit} "
                         f"at sample {k} (t = {k * traj.Ts:.3f} s), limit {lim:g} {unit}")
     pA, pB = predicted_pressure(x, traj.Ts, p)
     pall = np.concatenate([pA, pB], axis=1)
