@@ -45,7 +45,9 @@ import uuid
 from pathlib import Path
 
 from . import cia402
-from .adapter import EDS_PATH, TIMING_MODES, CanPlant, CanTrial, bus_load
+from .adapter import EDS_PATH, TIMING_MODES, CanPlant
+from .busload import bus_load
+from .result import CanTrial
 from .errors import DriveFault, DriveTimeoutError, HardwareInputError, SafetyLimitError
 from .recorder import TrialRecorder
 from .safety import SafetyLimits, SafetyReport, check_trial

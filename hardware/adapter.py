@@ -42,7 +42,6 @@ import json
 import struct
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -52,6 +51,7 @@ import numpy as np
 from . import cia402 as sm
 from .errors import DriveFault, DriveTimeoutError, HardwareInputError
 from .recorder import TrialRecorder
+from .result import CanTrial
 from .safety import SafetyLimits, SafetyReport, as_setpoints, check_trial
 from .timing import TimingStats
 from .units import DriveUnits
@@ -61,82 +61,6 @@ TIMING_MODES = ("lockstep", "realtime", "buffered")
 _TPDO1 = struct.Struct("<HiH")     # statusword, position actual, cycle counter
 _TPDO2 = struct.Struct("<ii")      # master, slave interferometer, nm
 _RPDO = struct.Struct("<Hi")       # controlword, target (0x607A or 0x60C1:01)
-
-
-@dataclass
-class CanTrial:
-    """What one trial over CAN measured. Time is axis 0; SI units.
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,), s          k Ts
-    u : ndarray, shape (N,) or (N, n), m   setpoints sent (one column per node)
-    x_master, x_slave : ndarray, like u, m   interferometers (0x2100), at t_k before u[k]
-    x_motor : ndarray, like u, m        drive position actual value (0x6064)
-    statusword : ndarray, like u, int
-    valid : ndarray, like u, bool       all TPDOs of the sample arrived (else the previous
-                                        value is held)
-    timing : TimingStats
-    safety : list of SafetyReport
-    recording : Path or None
-    """
-
-    t: np.ndarray
-    u: np.ndarray
-    x_master: np.ndarray
-    x_slave: np.ndarray
-    x_motor: np.ndarray
-    statusword: np.ndarray
-    valid: np.ndarray
-    timing: TimingStats
-    safety: list = field(default_factory=list)
-    recording: Path | None = None
-    node_ids: tuple = (1,)
-
-    @property
-    def Ts(self) -> float:
-        return float(self.t[1] - self.t[0])
-
-    @property
-    def e(self) -> np.ndarray:
-        """Tracking error of the slave, e = u - x_slave, m."""
-        return self.u - self.x_slave
-
-    def metrics(self) -> dict:
-        e = self.e
-        return {"max_deviation_m": float(np.max(np.abs(e))),
-                "rms_deviation_m": float(np.sqrt(np.mean(e ** 2))),
-                "samples": int(len(self.t)), "invalid_samples": int(np.sum(~self.valid)),
-                "recording": str(self.recording) if self.recording else None,
-                "timing": self.timing.to_dict()}
-
-    def summary(self) -> str:
-        m = self.metrics()
-        return "\n".join([
-            f"CAN trial: {len(self.t)} samples ({len(self.t) * self.Ts:.2f} s), nodes {self.node_ids}",
-            f"  slave deviation: max {m['max_deviation_m'] * 1e3:.3f} mm, "
-            f"rms {m['rms_deviation_m'] * 1e3:.3f} mm; invalid samples {m['invalid_samples']}",
-            self.timing.summary(),
-            f"  recording: {self.recording}"])
-
-
-def frame_bits(n_bytes: int) -> float:
-    """Bits on the wire of a CAN 2.0A data frame with ``n_bytes`` bytes, including the
-    3-bit interframe space and worst-case bit stuffing of the stuffed fields."""
-    stuffed = 34 + 8 * n_bytes                    # SOF..CRC, the fields that are stuffed
-    return stuffed + (stuffed - 1) // 4 + 13      # + stuff bits + CRC del, ACK, EOF, IFS
-
-
-def bus_load(n_nodes: int = 1, *, rate_hz: float = 1000.0, bitrate: int = 1_000_000,
-             tpdo2: bool = True) -> float:
-    """Fraction of the bus one cycle per ``rate_hz`` needs: per node an RPDO (6 bytes),
-    TPDO1 (8) and, with the interferometer via the drive, TPDO2 (8); one SYNC (0).
-
-    >>> round(bus_load(1), 2), round(bus_load(3), 2), round(bus_load(3, tpdo2=False), 2)
-    (0.44, 1.21, 0.81)
-    """
-    per_node = frame_bits(6) + frame_bits(8) + (frame_bits(8) if tpdo2 else 0.0)
-    return (n_nodes * per_node + frame_bits(0)) * rate_hz / bitrate
 
 
 class _NodeRx:

@@ -167,7 +167,7 @@ def test_external_interferometer_source():
 
 def test_bus_load_known_answer():
     from hardware import bus_load
-    from hardware.adapter import frame_bits
+    from hardware.busload import frame_bits
     assert (frame_bits(0), frame_bits(8)) == (55, 135)          # worst-case stuffing
     assert bus_load(1) == pytest.approx((115 + 2 * 135 + 55) / 1000)
     assert bus_load(3) > 1.0 > bus_load(3, tpdo2=False)
