@@ -78,8 +78,6 @@ def check_recording(cols: dict, Ts: float = 1e-3) -> dict:
     if abs(np.median(dt) - Ts) > 1e-6 * Ts:
         raise TwinInputError(f"recording: expected the twin's sample period {Ts:g} s, found "
                              f"{np.median(dt):g} s ({1 / np.median(dt):g} Hz)")
-    if np.max(np.abs(np.diff(out["u"][:2]))) > 1e-9 or abs(out["x_slave"][0] - out["u"][0]) > 5e-3:
-        pass  # the twin starts at rest at u[0]; a recording that does not is still simulated
     return out
 
 
@@ -469,6 +467,7 @@ class Repair:
         rms = diag0.rms_m
         diag = diag0
         steps, tried, added = [], [], []
+        self._added_effects = []
         for rnd in range(1, self.max_effects + 1):
             if diag.white:
                 break
@@ -528,7 +527,7 @@ class Repair:
                 + next((c.evidence for c in diag.candidates if c.effect == eff.name), "-"),
                 diag_share.get(eff.name, float("nan"))))
             added.append(eff.name)
-            self._added_effects = getattr(self, "_added_effects", []) + [eff]
+            self._added_effects.append(eff)
             p, rms = q, rms_q
             diag, _ = self._diag(p)
         # final joint refit of all that was added (warm start), kept if not worse
