@@ -686,6 +686,9 @@ def benchmark(seconds: float = 10.0, camera_seconds: float = 2.0, binning: int =
     from twin import waveforms as W
     out = {}
     p = default_params()
+    from twin import BenchTwin, trajectories
+    bt = BenchTwin(p, sensor=None)                       # the axis twin, same machine, same moment
+    out["axis_bench_realtime_factor_3seg"] = bt.run(trajectories.sine(0.05, 0.2, seconds)).realtime_factor
     for seg in sorted({1, segments, 3}):
         tw = PhantomTwin(p, segments=seg)
         tr = W.breathing3d(duration_s=seconds)
@@ -714,7 +717,8 @@ def cmd_benchmark(args) -> int:
     b = benchmark(args.seconds, args.camera_seconds, args.binning, args.segments)
     text = "\n".join([f"phantom twin, 10 m hoses, no rendering: "
                       + ", ".join(f"{k.split('_')[-1]} {v:.0f}x real time" for k, v in b.items()
-                                  if k.startswith("realtime_factor")),
+                                  if k.startswith("realtime_factor"))
+                      + f" (the axis twin, 3 seg, on this machine now: {b['axis_bench_realtime_factor_3seg']:.0f}x)",
                       f"camera-in-the-loop iteration ({b['camera_pairs']} pairs at 25 Hz, binning "
                       f"{b['binning']}): {b['camera_iteration_wall_s']:.1f} s for {b['camera_seconds_simulated']:g} s "
                       f"({b['camera_s_per_pair']:.2f} s per pair; a 10 s trial: "

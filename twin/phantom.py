@@ -13,6 +13,21 @@ The reflected water mass of each slave (hundreds of kg, acting only along the cy
 is put on the slave joint as ``armature`` rather than on the piston geom, so it does not
 fake rotational inertia of the arms.
 
+Load: each slave carries the axis bench's load model (air spring k_L, throttle damper
+c_L, moving mass; ``load=True``), the stand-in for the phantom's own load (rod seal into
+the water chamber, probe drag) that the bench was built to emulate, so every chain is
+the identified axis. Gravity acts on the rod (z up); the seals hold it.
+
+Cameras: ``PhantomTwin(cameras=default_rig())`` adds the stereo pair of
+:mod:`twin.cameras` behind the phantom and puts its chessboard on the rod end in place
+of the drawn one; :meth:`PhantomTwin.stereo_renderer` renders recorded states
+(``trial.qpos[k]`` through :meth:`PhantomTwin.set_state`).
+
+Stick-slip: the seals' Stribeck drop (45 N breakaway, 30 N sliding, v_s = 2 mm/s) has a
+negative slope far above the chain's damping, so the slaves chatter at the 2.5 Hz hose
+mode whenever they move slowly (the breathing curve's dwell); these bursts are what
+limits learning on this twin to ~0.2 mm (see ``hydrotwin phantom learn``).
+
 Hose discretisation: the phantom has three chains, so its default is **2 segments per
 line** (``PhantomTwin(segments=2)``), the axis default is 3; pass ``segments=3`` for the
 finer model. The default twin runs at the real-time factor printed by
