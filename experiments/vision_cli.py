@@ -302,7 +302,7 @@ def register(subparsers) -> None:
     q.add_argument("--single-right", help="glob of extra right-only views")
     q.add_argument("--pattern", default="9x6", help="inner corners COLSxROWS (default 9x6)")
     q.add_argument("--square", type=float, required=True, help="tile length, m")
-    q.add_argument("--stereo-flags", default="fix-intrinsic", choices=sorted(STEREO_FLAG_PRESETS),
+    q.add_argument("--stereo-flags", default="refine", choices=sorted(STEREO_FLAG_PRESETS),
                    help="stereoCalibrate flags (opencv-sample = samples/cpp/stereo_calib.cpp)")
     q.add_argument("--out", help="calibration JSON to write")
     q.add_argument("--json", action="store_true", help="print one JSON object")

@@ -701,9 +701,9 @@ def calibration_poses(renderer: "StereoRenderer", data: mujoco.MjData, *, n_sing
                       n_stereo: int = 15, seed: int = 0, max_tries: int = 4000) -> list:
     """Board poses for an identification set, as the paper advises.
 
-    Single views of each camera put the board in turn into the four image quadrants
-    (as close to the corners as it fits), at 0.85-1.3 x the working distance, tilted
-    up to 40 deg; stereo
+    Single views of each camera put the board in turn into the four image corners (of
+    12 random placements that fit, the one whose inner corners reach closest to the
+    image corner), at 0.85-1.3 x the working distance, tilted up to 40 deg; stereo
     views spread the board over the common working volume, tilted up to 25 deg.
 
     Returns
@@ -726,22 +726,33 @@ def calibration_poses(renderer: "StereoRenderer", data: mujoco.MjData, *, n_sing
         a -= np.dot(a, n) * n
         return _rot(a, math.radians(rng.uniform(0.3, 1.0) * max_deg)) @ n
 
-    quadrants = [(0.0, 0.0), (0.5, 0.0), (0.0, 0.5), (0.5, 0.5)]
+    quadrants = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+    corners_b = mk.corners_body()
     for side, kind in ((0, "left"), (1, "right")):
         o = renderer.optics[side]
         pos_c, Rc = renderer.camera_pose_world(data, side)
         made, tries = 0, 0
         while made < n_single and tries < max_tries:
-            tries += 1
-            qu, qv = quadrants[made % len(quadrants)]   # board centre in this quadrant
-            uv = (np.array([qu, qv]) + rng.uniform(0, 0.5, 2)) * [o.width_px, o.height_px]
-            depth = rig.distance_m * rng.uniform(0.85, 1.3)
-            ray = np.linalg.solve(o.K, [uv[0], uv[1], 1.0])
-            P = pos_c + Rc @ (ray * depth)
-            n = tilt(_unit(pos_c - P), 40.0)
-            Rb = body_R(n, rng.uniform(-0.3, 0.3), Rc[:, 0])
-            if _visible(renderer, data, side, P + outline @ Rb.T, n, max_angle_deg=55):
-                out.append((kind, P, _mat_to_quat(Rb)))
+            qu, qv = quadrants[made % len(quadrants)]
+            goal = np.array([qu * (o.width_px - 1), qv * (o.height_px - 1)])   # the image corner
+            best, n_ok = None, 0
+            while n_ok < 12 and tries < max_tries:   # of 12 placements, keep the one reaching furthest
+                tries += 1
+                uv = (np.array([0.5 * qu + 0.25, 0.5 * qv + 0.25]) + rng.uniform(-0.25, 0.25, 2)) \
+                    * [o.width_px, o.height_px]
+                depth = rig.distance_m * rng.uniform(0.85, 1.3)
+                ray = np.linalg.solve(o.K, [uv[0], uv[1], 1.0])
+                P = pos_c + Rc @ (ray * depth)
+                n = tilt(_unit(pos_c - P), 40.0)
+                Rb = body_R(n, rng.uniform(-0.3, 0.3), Rc[:, 0])
+                if _visible(renderer, data, side, P + outline @ Rb.T, n, max_angle_deg=55):
+                    n_ok += 1
+                    reach = np.min(np.linalg.norm(renderer.project_true(data, side, P + corners_b @ Rb.T)
+                                                  - goal, axis=1))
+                    if best is None or reach < best[0]:
+                        best = (reach, P, Rb)
+            if best is not None:
+                out.append((kind, best[1], _mat_to_quat(best[2])))
                 made += 1
         if made < n_single:
             raise TwinInputError(f"n_single: could place only {made} of {n_single} views for the "

@@ -58,7 +58,8 @@ class StereoCalibration:
     square_m : float, m
         Tile length the identification assumed (sets the scale of T).
     rms_left_px, rms_right_px, rms_stereo_px : float, px
-        Reprojection RMS of the single-camera and stereo fits.
+        Reprojection RMS of the single-camera fits and of the stereo fit (K, D above
+        are the stereo fit's, refined unless the flags fix them).
     pattern : tuple (cols, rows)
     n_views_left, n_views_right, n_views_stereo : int
     """
@@ -78,7 +79,7 @@ class StereoCalibration:
     n_views_left: int = 0
     n_views_right: int = 0
     n_views_stereo: int = 0
-    stereo_flags: str = "fix-intrinsic"
+    stereo_flags: str = "refine"
     created: str = ""
 
     @property
@@ -216,8 +217,11 @@ class StereoIdentifier:
     single_flags : int
         Flags of ``calibrateCamera`` (0: k1, k2, p1, p2, k3 free - the paper's model).
     stereo_flags : str
-        Key of :data:`STEREO_FLAG_PRESETS`: ``"fix-intrinsic"`` (default),
-        ``"refine"`` or ``"opencv-sample"``.
+        Key of :data:`STEREO_FLAG_PRESETS`: ``"refine"`` (default: stereoCalibrate
+        refines both cameras' intrinsics with the extrinsics, starting from the
+        single-camera fits; on rendered sets this halves the focal-length error and the
+        baseline error against ``"fix-intrinsic"``), ``"fix-intrinsic"`` or
+        ``"opencv-sample"``.
     min_views : int
         Fewer usable views per camera raise :class:`CalibrationError`.
     detector : ChessboardDetector, optional
@@ -233,7 +237,7 @@ class StereoIdentifier:
     """
 
     def __init__(self, board: Board | None = None, *, single_flags: int = 0,
-                 stereo_flags: str = "fix-intrinsic", min_views: int = 4,
+                 stereo_flags: str = "refine", min_views: int = 4,
                  detector: ChessboardDetector | None = None):
         self.board = board or Board()
         if stereo_flags not in STEREO_FLAG_PRESETS:
