@@ -97,3 +97,47 @@ def _plots(out_dir, y_d, runs):
     ax.axhline(130, color="k", ls="--", lw=0.8, label="paper: 130 um")
     ax.set_xlabel("replay"); ax.set_ylabel("max |e| [um]"); ax.set_title("Fig. 16 (twin): learned input replayed")
     ax.legend(fontsize=7); fig.tight_layout(); fig.savefig(out_dir / "fig16_replay.png", dpi=100); plt.close(fig)
+
+
+def compare_laws(out_dir, *, laws=("p", "d", "pd", "combined", "inversion", "norm-optimal"),
+                 seeds=(0, 1, 2), hose_length_m: float = 10.0, iterations: int = 10,
+                 friction_variation: float = 0.1, lead_in_s: float = 0.0, replays: int = 3) -> list[dict]:
+    """Every law on the same twins (sensor noise on, friction varied per seed after the
+    first): iterations to 100 um, final and best max error, replay. Writes
+    ``laws.jsonl`` (a line per law and seed, as they finish) and ``laws.md`` (the table)."""
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    y_d = make_target("breathing", lead_in_s=lead_in_s)
+    rows = []
+    with (out_dir / "laws.jsonl").open("w") as fh:
+        for law in laws:
+            for s in seeds:
+                tw = make_twin(hose_length_m, 3, seed=s, friction_variation=friction_variation if s else 0.0)
+                t0 = time.perf_counter()
+                res = run_learning(tw, tw.params, y_d, law, iterations)
+                wall = time.perf_counter() - t0
+                rep = ilc.replay(tw, res.u_learned, replays, y_d=y_d)
+                row = {**res.to_dict(), "law": law, "law_params": res.law, "seed": s, "final_e_max_m": float(res.e_max[-1]),
+                       "best_e_max_m": float(res.e_max.min()), "replay_e_max_m": float(rep.e_max.max()),
+                       "wall_s": wall}
+                fh.write(json.dumps(row, default=float) + "\n"); fh.flush()
+                rows.append(row)
+    noise = make_twin(hose_length_m).params.sensor.noise_m
+    lines = [f"| law | iterations to < 100 um (per seed) | last e_max [um] (mean / worst; j = {iterations} unless stopped) | "
+             f"best e_max [um] | replay worst [um] | stopped by guard |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for law in laws:
+        rs = [r for r in rows if r["law"] == law]
+        its = ", ".join("-" if r["iterations_to_100um"] is None else str(r["iterations_to_100um"]) for r in rs)
+        fin = np.array([r["e_max_m"][-1] for r in rs]) * 1e6
+        best = np.array([r["best_e_max_m"] for r in rs]) * 1e6
+        rep = np.array([r["replay_e_max_m"] for r in rs]) * 1e6
+        stopped = sum(r["stopped"] for r in rs)
+        lines.append(f"| {law} | {its} | {fin.mean():.0f} / {fin.max():.0f} | {best.mean():.0f} | "
+                     f"{rep.max():.0f} | {stopped}/{len(rs)} |")
+    lines.append("")
+    lines.append(f"{hose_length_m:g} m twin, 3 segments, sensor noise {noise * 1e6:g} um, breathing 20 mm / 5 s"
+                 f"{f', lead-in {lead_in_s:g} s' if lead_in_s else ''}, seeds {list(seeds)} (friction "
+                 f"+-{friction_variation:g} rel. std after seed 0); `hydrotwin ilc-paper --compare`.")
+    (out_dir / "laws.md").write_text("\n".join(lines) + "\n")
+    return rows

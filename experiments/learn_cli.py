@@ -31,7 +31,7 @@ TRAJECTORIES = ("breathing", "sine", "move")
 # phase lead at the hose mode and diverges on the twin, kD = 5 does not.
 DEFAULTS = {
     "p": {"kP": 0.2, "kD": 0.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
-    "d": {"kP": 0.0, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
+    "d": {"kP": 0.0, "kD": 5.0, "d": 0, "sigma": 50.0, "q_cutoff_hz": 8.0},   # the difference is the lead
     "pd": {"kP": 0.2, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
     "combined": {"kP": 0.2, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
     "inversion": {"gamma": 0.5, "q_cutoff_hz": 8.0},
@@ -193,12 +193,24 @@ def register(subparsers) -> None:
     q.add_argument("--replays", type=int, default=10, help="replays of each learned input (default 10)")
     q.add_argument("--friction-variation", type=float, default=0.1,
                    help="relative std of seal friction for repeats after the first (default 0.1)")
+    q.add_argument("--compare", action="store_true",
+                   help="instead: every law side by side on 3 seeds (writes laws.md, laws.jsonl)")
+    q.add_argument("--lead-in", type=float, default=0.0, help="rest before the target, s (--compare)")
     q.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     q.set_defaults(func=_cmd_paper)
 
 
 def _cmd_paper(args) -> int:
-    from .ilc_paper import run
+    from .ilc_paper import compare_laws, run
+    if args.compare:
+        rows = compare_laws(args.out, hose_length_m=args.hose_length, iterations=args.iterations,
+                            friction_variation=args.friction_variation, lead_in_s=args.lead_in)
+        table = (args.out / "laws.md").read_text()
+        if args.json:
+            print(json.dumps({"out": str(args.out), "rows": rows}, default=float))
+        else:
+            print(table)
+        return 0
     out = run(args.out, hose_length_m=args.hose_length, law=args.law, iterations=args.iterations,
               repeats=args.repeats, replays=args.replays, friction_variation=args.friction_variation,
               progress=not args.json)
