@@ -34,7 +34,9 @@ What a deployment on the real bench needs
 - **Watchdogs on the drive**: the adapter stops the drives on any exception in the
   caller (context manager), but if the PC itself dies only the drive can stop: configure
   its heartbeat consumer (0x1016) on the master's heartbeat and its SYNC/abort
-  connection reaction (0x6007) to quick stop. The simulated drive does not model these.
+  connection reaction (0x6007) to quick stop. The simulated drive stands in for them
+  with a setpoint watchdog (0x2104, ``watchdog_ms``, default 1 s): no SYNC or RPDO while
+  enabled for that long faults it and ramps the motor to standstill.
 - **Units**: the adapter reads 0x608F and 0x6092 and refuses to run if they disagree with
   the configured 5 mm lead and 10000 increments per revolution.
 """

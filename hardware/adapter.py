@@ -119,6 +119,10 @@ class CanPlant:
     before_trial : callable, optional
         ``before_trial(u0)`` with u0 of shape (n,), called before enabling; the
         simulation uses it to start the twin at rest at ``u[0]``. ``None``: approach.
+    watchdog_ms : int, ms
+        Setpoint watchdog written to the drive (0x2104; 0 disables): a drive left in
+        OPERATION ENABLED without SYNC or RPDO for this long faults and stops. On a
+        real drive configure the heartbeat consumer 0x1016 and 0x6007 instead.
     interferometer : "drive" or callable
         Where x_master and x_slave come from. ``"drive"``: TPDO2 of each node (0x2100,
         the simulated drive, or a drive that reads the interferometer on an analog
@@ -136,7 +140,7 @@ class CanPlant:
                  enable_timeout_s: float = 0.5, reply_timeout_s: float = 0.2,
                  max_lost_replies: int = 20, max_reply_lag: int = 250, before_trial: Callable | None = None,
                  eds: str | Path = EDS_PATH, sdo_timeout_s: float = 0.3,
-                 interferometer="drive"):
+                 interferometer="drive", watchdog_ms: int = 1000):
         if timing not in TIMING_MODES:
             raise HardwareInputError(f"timing: expected one of {TIMING_MODES}, found {timing!r}")
         ids = tuple(int(i) for i in node_ids)
@@ -183,6 +187,10 @@ class CanPlant:
         if not (interferometer == "drive" or callable(interferometer)):
             raise HardwareInputError(
                 f"interferometer: expected 'drive' or a callable, found {interferometer!r}")
+        if not (isinstance(watchdog_ms, int) and 0 <= watchdog_ms <= 65535):
+            raise HardwareInputError(
+                f"watchdog_ms: expected an integer in 0..65535 ms, found {watchdog_ms!r}")
+        self.watchdog_ms = watchdog_ms
         self.interferometer = interferometer
         self._tpdo2 = interferometer == "drive"
         self.nodes: dict[int, canopen.RemoteNode] = {}
@@ -230,6 +238,8 @@ class CanPlant:
                 sdo[0x60C2][2].raw = -3
             # the drive's own following-error window agrees with the adapter's check
             sdo[0x6065].raw = int(self.units.to_increments(self.following_error_m))
+            if 0x2104 in node.object_dictionary:
+                sdo[0x2104].raw = self.watchdog_ms
             self._map_pdos(node, mode)
             self._last_hb[nid] = time.monotonic()
             node.nmt.state = "OPERATIONAL"

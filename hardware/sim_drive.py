@@ -35,6 +35,12 @@ last setpoint and counts an underrun in 0x2103.
 Fault injection (simulation only)
 ---------------------------------
 :meth:`inject_fault`, :meth:`drop_frames`, :meth:`lose_heartbeat_at`, ``refuse_enable``.
+
+Setpoint watchdog
+-----------------
+0x2104 (ms, 0 = off; the adapter sets it): in OPERATION ENABLED without a SYNC or RPDO
+for that long the drive faults with EMCY 0x8100 and ramps to standstill, so a master
+that dies (not just raises) still stops the motor.
 """
 from __future__ import annotations
 
@@ -58,6 +64,7 @@ _FMT = {(0x2, 8): "b", (0x3, 16): "h", (0x4, 32): "i", (0x5, 8): "B", (0x6, 16):
 EMCY_FOLLOWING_ERROR = 0x8611
 EMCY_POSITION_LIMIT = 0x8612
 EMCY_GENERIC = 0x1000
+EMCY_COMMUNICATION = 0x8100
 
 
 class _Map:
@@ -139,6 +146,10 @@ class SimulatedDrive:
         self.setpoints_received = 0
         self._clock_thread = None
         self._clock_stop = threading.Event()
+        self._last_activity = time.monotonic()
+        self._closed = threading.Event()
+        self._watchdog = threading.Thread(target=self._watch, name="sim-drive-watchdog",
+                                          daemon=True)
         self.reset_to_rest(x0)
         self._transition(sm.NOT_READY_TO_SWITCH_ON, 0)      # power on
         self._transition(sm.SWITCH_ON_DISABLED, 1)          # self test passed
@@ -149,6 +160,7 @@ class SimulatedDrive:
         # boot-up, then pre-operational (starts the heartbeat producer, 0x1017)
         self.network.send_message(0x700 + self.node_id, [0])
         self.node.nmt.send_command(0x80)
+        self._watchdog.start()
 
     # ---- simulation controls -----------------------------------------------------
     def reset_to_rest(self, x0: float) -> None:
@@ -199,6 +211,7 @@ class SimulatedDrive:
 
     def close(self) -> None:
         """Stop the drive's clock and heartbeat and leave the bus."""
+        self._closed.set()
         self._stop_clock(join=True)
         try:
             self.node.nmt.stop_heartbeat()
@@ -334,6 +347,7 @@ class SimulatedDrive:
 
     def _on_enable(self) -> None:
         """Entering OPERATION ENABLED: the demand starts where the motor is."""
+        self._last_activity = time.monotonic()
         self._x_d = self._x_d_prev = self._x_motor_now()
         self._target_inc = self.units.to_increments(self._x_d)
         self._new_target = False
@@ -372,6 +386,7 @@ class SimulatedDrive:
 
     # ---- cyclic part ---------------------------------------------------------------
     def _on_rpdo(self, can_id, data, timestamp):
+        self._last_activity = time.monotonic()
         with self.lock:
             if self.node.nmt.state != "OPERATIONAL":
                 return
@@ -392,6 +407,7 @@ class SimulatedDrive:
                     self._controlword(int(value))
 
     def _on_sync(self, can_id, data, timestamp):
+        self._last_activity = time.monotonic()
         with self.lock:
             if self._maps_dirty:
                 self._rebuild_maps()
@@ -461,6 +477,22 @@ class SimulatedDrive:
         s = self.session.step(self._x_d)
         self.cycles_total += 1
         self._sample(s)
+
+    # ---- setpoint watchdog (0x2104) ------------------------------------------------
+    def _watch(self) -> None:
+        """Fault if OPERATION ENABLED sees no SYNC and no RPDO for 0x2104 ms: the master
+        died (what 0x1016/0x6007 do on a real drive)."""
+        while not self._closed.wait(0.01):
+            try:
+                t_ms = self._cfg(0x2104)
+            except Exception:          # pragma: no cover - node torn down
+                return
+            if not t_ms or self._state != sm.OPERATION_ENABLED:
+                continue
+            if (time.monotonic() - self._last_activity) * 1e3 > t_ms:
+                with self.lock:
+                    if self._state == sm.OPERATION_ENABLED:
+                        self._fault(EMCY_COMMUNICATION)
 
     # ---- the drive's own clock (interpolated position with buffer) -------------
     def _start_clock(self) -> None:

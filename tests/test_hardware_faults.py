@@ -178,3 +178,20 @@ def test_exception_in_caller_leaves_drive_safe(twin, tmp_path):
             assert d.state == sm.OPERATION_ENABLED
             raise KeyError("caller bug")
     assert d.state == sm.SWITCH_ON_DISABLED and 11 in d.transitions
+
+
+def test_master_gone_silent_the_drive_watchdog_stops(twin, tmp_path):
+    """If the PC stops sending (it hangs or dies instead of raising), the drive's setpoint
+    watchdog (0x2104) faults it and ramps to standstill."""
+    import time
+    with open_plant(twin=twin, record_dir=tmp_path, watchdog_ms=100) as plant:
+        d = plant.drives[0]
+        plant.enable(1)
+        assert d.state == sm.OPERATION_ENABLED
+        t_end = time.monotonic() + 2.0
+        while d.state == sm.OPERATION_ENABLED and time.monotonic() < t_end:
+            time.sleep(0.01)
+        assert d.state == sm.FAULT and d.emcy_sent == [0x8100]
+        assert d.transitions[-2:] == [13, 14]
+        plant.quick_stop("clear")
+        assert d.state == sm.SWITCH_ON_DISABLED
