@@ -181,3 +181,16 @@ def test_unstable_simulation_is_flagged():
     assert "simulation_unstable" in tr.flags
     ok = BenchTwin(p0, sensor=None).run(trajectories.sine(0.05, 0.2, 1.0))
     assert "simulation_unstable" not in ok.flags
+
+
+def test_sessions_side_by_side_do_not_interfere():
+    tw = BenchTwin(sensor=None)
+    u = trajectories.sine(0.04, 0.5, 1.0)
+    alone = tw.session(u[0])
+    ref = [alone.step(uk)["x_slave"] for uk in u]
+    a, b = tw.session(u[0]), tw.session(0.0)
+    xa = []
+    for uk in u:
+        xa.append(a.step(uk)["x_slave"])
+        b.step(0.0)            # a second drive holding still on the same twin
+    np.testing.assert_allclose(xa, ref, atol=1e-12)

@@ -23,6 +23,7 @@ Turbulent wall friction of the hose water is MuJoCo's native polynomial damping
 """
 from __future__ import annotations
 
+import copy
 import math
 import time
 
@@ -63,12 +64,16 @@ class SensorModel:
 
 
 class _Stepper:
-    """The per-step loop shared by :meth:`BenchTwin.run` and :class:`TwinSession`."""
+    """The per-step loop shared by :meth:`BenchTwin.run` and :class:`TwinSession`.
 
-    def __init__(self, bm: BenchModel):
+    The loop writes the friction levels into the model, so a stepper that may run beside
+    another one (a session) gets its own copy of the model (``own_model``).
+    """
+
+    def __init__(self, bm: BenchModel, own_model: bool = False):
         self.bm = bm
-        self.model = bm.model
-        self.data = mujoco.MjData(bm.model)
+        self.model = copy.copy(bm.model) if own_model else bm.model
+        self.data = mujoco.MjData(self.model)
         p = bm.params
         self.dm, self.ds = bm.dof_master, bm.dof_slave
         self.qm = int(bm.model.joint("master").qposadr[0])
@@ -395,7 +400,7 @@ class TwinSession:
 
     def __init__(self, twin: BenchTwin, x0: float = 0.0):
         self.twin = twin
-        self._st = _Stepper(twin.bm)
+        self._st = _Stepper(twin.bm, own_model=True)
         half = twin.params.master.stroke_m / 2
         if not (np.isfinite(x0) and abs(x0) <= half):
             raise TwinLimitError(f"x0: expected a start within |x| <= {half:g} m, found {x0!r}")
