@@ -14,6 +14,7 @@ gradients with FFT products and a circulant preconditioner (O(N log N) per step)
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 from scipy.sparse.linalg import LinearOperator, cg
 
 from .errors import ILCInputError, check_number, check_signal
@@ -52,10 +53,12 @@ def solve_regularised(model: LiftedModel, rhs, lam: float, mu: float = 0.0, *,
     rhs = check_signal("rhs", rhs, n=model.N, min_len=1)
     N = model.N
     if N <= DENSE_MAX:
-        T = model.dense()
-        Dl = np.diff(np.eye(N), axis=0)
-        M = T.T @ T + lam * np.eye(N) + mu * Dl.T @ Dl
-        return np.linalg.solve(M, rhs)
+        cache = model.__dict__.setdefault("_cho", {})   # factor once per (lam, mu)
+        if (lam, mu) not in cache:
+            T = model.dense()
+            Dl = np.diff(np.eye(N), axis=0)
+            cache[(lam, mu)] = cho_factor(T.T @ T + lam * np.eye(N) + mu * Dl.T @ Dl)
+        return cho_solve(cache[(lam, mu)], rhs)
 
     def mv(x):
         return model.apply_T(model.apply(x)) + lam * x + mu * _diff_T_diff(x)

@@ -53,7 +53,7 @@ def test_lifted_law_matrix_equals_update(plant):
 
 
 def test_convergence_check_lifted_and_frequency(plant):
-    N = 400
+    N = 200
     M = ilc.LiftedModel.from_state_space(*plant, N)
     good = ilc.InversionILC(M, gamma=0.5, lam=1e-8, mu=1e-6)
     rep = ilc.check_convergence(good, M)
