@@ -78,3 +78,12 @@ def test_ilc_paper_experiment_small(tmp_path):
     assert out["runs"][1]["friction_F_s_slave_N"] != out["runs"][0]["friction_F_s_slave_N"]
     for name in ("ilc_paper.json", "fig15_max_error.png", "fig15_errors.png", "fig16_replay.png"):
         assert (tmp_path / name).is_file()
+
+
+@pytest.mark.slow
+def test_learn_over_virtual_can_bus(tmp_path, capsys):
+    pytest.importorskip("hardware")
+    d = run_json(capsys, ["learn", "--plant", "can", "--interface", "virtual", "--channel", "ilc_pytest",
+                          "--hose-length", "5", "--period", "1", "--amplitude-mm", "4", "--law", "pd",
+                          "--iterations", "1", "--record-dir", str(tmp_path), "--json"])
+    assert d["plant"] == "can" and len(d["e_max_m"]) == 2 and all(v < 1e-3 for v in d["e_max_m"])
