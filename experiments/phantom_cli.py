@@ -14,13 +14,15 @@ Subcommands
 cylinder targets x_d = IK(P_d). Each trial's measured probe path P_j is mapped back the
 same way, so the error is e_j = x_d - IK(P_j) (per cylinder, exact: ``--mode
 per-cylinder``) or the probe-space error mapped through the kinematic Jacobian at the
-target, e_j(k) = J(P_d(k)) (P_d(k) - P_j(k)) (``--mode jacobian``, the MIMO variant
-of a lifted law: the learning matrix is blockdiag(L) times the time-varying J). Any
-:mod:`ilc` law then updates the three inputs column by column; updates are tapered in
-over the first 0.1 s so the phantom always starts at rest at u[0] = x_d[0]. A safeguard
-keeps the best trial: a trial that is not better (by the measurement) sends the next
-update back to the best input with the gain halved, and the gain decays by 0.85 per
-trial (both picked on breathing3d from a grid of four settings), so the input settles instead of chasing the stick-slip bursts of the seals
+target, e_j(k) = J(P_d(k)) (P_d(k) - P_j(k)) (``--mode jacobian``); either way any
+:mod:`ilc` law then updates the three inputs column by column. ``--mode mimo`` is the
+MIMO variant: norm-optimal ILC in probe space on the lifted model blockdiag(T_r) of the
+three chains coupled by the time-varying inverse Jacobian (:class:`MIMONormOptimalILC`).
+Updates are tapered in over the first 0.1 s so the phantom always starts at rest at
+u[0] = x_d[0]. A safeguard keeps the best trial: a trial that is not better (by the
+measurement) sends the next update back to the best input with the gain halved, and the
+gain decays by 0.85 per trial (both picked on breathing3d from a grid of four
+settings), so the input settles instead of chasing the stick-slip bursts of the seals
 (which move from trial to trial and floor the error near 0.2 mm). The target is
 padded with ``--pad`` s of rest before and after, so the hoses can be pre-loaded before
 the probe moves. The judged error is always the 3D Euclidean probe error from the 1 kHz
@@ -51,7 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 LAWS = ("split", "p", "pd", "norm-optimal")
-MODES = ("per-cylinder", "jacobian")
+MODES = ("per-cylinder", "jacobian", "mimo")
 
 
 # ---- targets ------------------------------------------------------------------------------
@@ -129,6 +131,84 @@ class SplitBandILC:
     def params(self) -> dict:
         return {"law": self.name, "kL": self.kL, "fL_hz": self.fL_hz, "kH": self.kH,
                 "fQ_hz": self.fQ_hz, "d": self.d}
+
+
+class MIMONormOptimalILC:
+    """Norm-optimal ILC of the whole phantom in probe space (the MIMO variant).
+
+    The lifted map from the three master inputs to the probe is, linearised about the
+    target, e_P,{j+1} = e_P,j - Jinv T Delta u, with T = blockdiag(T_r, T_r, T_r) the lifted
+    chain model (the same for each arm) and Jinv(k) = dP/dx at P_d(k) (time varying,
+    3x3 per sample). Each update minimises::
+
+        ||e_P,j - Jinv T Du||^2 + w_du ||Du||^2 + w_s ||Delta Du||^2
+
+    i.e. (T^T Jinv^T Jinv T + w_du I + w_s Delta^T Delta) Du = T^T Jinv^T e_P,j, solved by
+    conjugate gradients with FFT products (:meth:`ilc.LiftedModel.apply`/``apply_T``);
+    u_{j+1} = Q(u_j + Du).
+
+    Parameters
+    ----------
+    model : ilc.LiftedModel
+        Lifted model of one chain over the trial (N samples).
+    Jinv : ndarray, shape (N, 3, 3)
+        dP/dx along the target, m/m.
+    w_du, w_s : float
+    q : callable, optional
+    """
+
+    name = "mimo-norm-optimal"
+
+    def __init__(self, model, Jinv, *, w_du: float = 1.0, w_s: float = 10.0, q=None, maxiter: int = 300):
+        import ilc
+        if not isinstance(model, ilc.LiftedModel):
+            raise ilc.ILCInputError(f"model: expected an ilc.LiftedModel, found {type(model).__name__}")
+        Jinv = np.asarray(Jinv, dtype=float)
+        if Jinv.shape != (model.N, 3, 3):
+            raise ilc.ILCInputError(f"Jinv: expected shape ({model.N}, 3, 3), found {Jinv.shape}")
+        if not (w_du >= 0 and w_s >= 0 and w_du + w_s > 0):
+            raise ilc.ILCInputError(f"w_du, w_s: expected >= 0 and not both 0, found {w_du!r}, {w_s!r}")
+        self.model, self.Jinv, self.w_du, self.w_s, self.q = model, Jinv, float(w_du), float(w_s), q
+        self.maxiter = int(maxiter)
+
+    def _T(self, U):
+        return np.column_stack([self.model.apply(U[:, i]) for i in range(3)])
+
+    def _TT(self, V):
+        return np.column_stack([self.model.apply_T(V[:, i]) for i in range(3)])
+
+    def correction(self, e_P, u_j=None):
+        from scipy.sparse.linalg import LinearOperator, cg
+        N = self.model.N
+        J, Jt = self.Jinv, np.transpose(self.Jinv, (0, 2, 1))
+
+        def mv(x):
+            U = x.reshape(N, 3)
+            V = np.einsum("kij,kj->ki", J, self._T(U))
+            V = self._TT(np.einsum("kij,kj->ki", Jt, V))
+            dU = np.diff(U, axis=0)
+            DtD = np.zeros_like(U)
+            DtD[:-1] -= dU
+            DtD[1:] += dU
+            return (V + self.w_du * U + self.w_s * DtD).ravel()
+
+        rhs = self._TT(np.einsum("kij,kj->ki", Jt, np.asarray(e_P, dtype=float))).ravel()
+        A = LinearOperator((3 * N, 3 * N), matvec=mv, dtype=float)
+        x, _ = cg(A, rhs, rtol=1e-8, atol=0.0, maxiter=self.maxiter)
+        return x.reshape(N, 3)
+
+    def params(self) -> dict:
+        return {"law": self.name, "w_du": self.w_du, "w_s": self.w_s}
+
+
+def make_mimo_law(plant, P_d, Ts: float = 1e-3, **kw) -> MIMONormOptimalILC:
+    """The MIMO norm-optimal law for ``plant`` along the target ``P_d`` (N, 3)."""
+    import ilc
+    from twin.reduced import ReducedModel
+    rm = ReducedModel(plant.params, "two_mass")
+    model = ilc.LiftedModel.from_state_space(*rm.discrete(Ts), len(P_d), Ts=Ts)
+    Jinv = np.linalg.inv(plant.kin.jacobian(P_d))
+    return MIMONormOptimalILC(model, Jinv, q=ilc.ZeroPhaseQ(4.0, Ts), **kw)
 
 
 def make_law(name: str, params, N: int, Ts: float = 1e-3):
@@ -380,6 +460,8 @@ class PhantomLearner:
     def _error(self, kin, P_d, x_d, P_meas, J):
         if self.mode == "per-cylinder":
             return x_d - kin.inverse(P_meas)
+        if self.mode == "mimo":
+            return P_d - P_meas                           # probe space: the law maps it
         return np.einsum("kij,kj->ki", J, P_d - P_meas)   # e_x = J(P_d) e_P
 
     def fit(self, plant, P_d) -> "PhantomLearner":
@@ -390,7 +472,12 @@ class PhantomLearner:
         x_d = kin.inverse(P_d)
         N = len(P_d)
         Ts = plant.Ts
-        law = self.law if self.law is not None else SplitBandILC(Ts=Ts)
+        if self.law is not None:
+            law = self.law
+        elif self.mode == "mimo":
+            law = make_mimo_law(plant, P_d, Ts)
+        else:
+            law = SplitBandILC(Ts=Ts)
         measure = self.measure or TruthMeasure()
         J = kin.jacobian(P_d) if self.mode == "jacobian" else None
         if self.initial == "inversion":
@@ -646,7 +733,7 @@ def run_learning(args, progress: bool = True):
     measure = None
     if args.measure == "cameras":
         measure = CameraMeasure(tw, rate_hz=args.camera_rate, identify=args.identify, progress=progress)
-    law = make_law(args.law, tw.params, len(P_d), tw.Ts)
+    law = make_mimo_law(tw, P_d, tw.Ts) if args.mode == "mimo" else make_law(args.law, tw.params, len(P_d), tw.Ts)
     learner = PhantomLearner(law, mode=args.mode, iterations=args.iterations, measure=measure,
                              initial=args.initial, progress=progress)
     learner.fit(tw, P_d)
@@ -794,8 +881,9 @@ def register(subparsers) -> None:
     sp.add_argument("--measure", default="truth", choices=["truth", "cameras"],
                     help="measure the probe by the twin's ground truth or by the rendered cameras")
     sp.add_argument("--mode", default="per-cylinder", choices=MODES,
-                    help="per-cylinder (error through the exact IK) or jacobian (MIMO: probe error "
-                         "through the kinematic Jacobian)")
+                    help="per-cylinder (error through the exact IK), jacobian (probe error through the "
+                         "kinematic Jacobian, any --law) or mimo (norm-optimal in probe space with the "
+                         "lifted chain model and the Jacobian; --law is ignored)")
     sp.add_argument("--law", default="split", choices=LAWS, help="learning law (default split)")
     sp.add_argument("--initial", default="target", choices=["target", "inversion"],
                     help="u_0: the IK targets or the two-mass model's inversion")

@@ -173,3 +173,30 @@ def test_cli_json(capsys, tmp_path):
     assert main(["phantom", "trajectory", "--trace", str(bad), "--json"]) == 1
     msg = json.loads(capsys.readouterr().out)["messages"][0]
     assert "sample" in msg and ("tilt" in msg or "stroke" in msg or "slide" in msg)
+
+
+def test_mimo_norm_optimal_update_is_the_minimiser():
+    """Known answer: the update solves the normal equations of the lifted MIMO cost, so
+    no other step (here: scaled copies and a random perturbation) has a lower cost."""
+    import ilc
+    from experiments.phantom_cli import MIMONormOptimalILC
+    from twin import default_params
+    from twin.reduced import ReducedModel
+    N = 400
+    model = ilc.LiftedModel.from_state_space(*ReducedModel(default_params()).discrete(1e-3), N, Ts=1e-3)
+    rng = np.random.default_rng(0)
+    Jinv = np.eye(3) + 0.3 * rng.standard_normal((3, 3))          # coupled, well conditioned
+    law = MIMONormOptimalILC(model, np.repeat(Jinv[None], N, axis=0), w_du=1e-2, w_s=1e-1)
+    t = np.arange(N) * 1e-3
+    e = 1e-4 * np.stack([np.sin(2 * np.pi * t), np.cos(3 * np.pi * t) - 1, t], 1)
+
+    def cost(du):
+        r = e - np.einsum("kij,kj->ki", law.Jinv, law._T(du))
+        return (np.sum(r ** 2) + law.w_du * np.sum(du ** 2) + law.w_s * np.sum(np.diff(du, axis=0) ** 2))
+
+    du = law.correction(e)
+    c = cost(du)
+    assert c < 0.5 * cost(np.zeros_like(du))
+    for s in (0.9, 1.1):
+        assert c <= cost(s * du) + 1e-18
+    assert c <= cost(du + 1e-7 * rng.standard_normal(du.shape)) + 1e-18
