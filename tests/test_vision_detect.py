@@ -19,22 +19,24 @@ def tilted():
 def test_frontal_board_corners_are_exact():
     # axis-aligned board, corners at known projections: sub-pixel exact
     r, t = look_at_pose(0.5, board=BOARD)
-    img, truth = board_image(K, r, t, BOARD)
+    img, truth = board_image(K, r, t, BOARD, jitter=False)
     d = ChessboardDetector(BOARD).detect(img)
     assert d.found and d.method == "full"
     assert np.abs(d.corners - truth).max() < 1e-3
 
 
 @pytest.mark.parametrize("pose", [(0.4, 0.2, 0.3), (-0.5, 0.3, -0.2), (0.0, 0.0, 3.1)])
-def test_tilted_board_corners_within_0p06_px(pose):
-    # 0.06 px: the measured worst case of pre-smoothed cornerSubPix at these tilts
+def test_tilted_board_corners_within_0p15_px(pose):
+    # the synthetic image's jittered 4x4 sampling adds ~0.03 px rms of noise per corner;
+    # the bias (mean over the board) stays below 0.02 px
     r, t = look_at_pose(0.5, *pose, board=BOARD)
     img, truth = board_image(K, r, t, BOARD)
     d = ChessboardDetector(BOARD).detect(img)
     assert d.found
     # canonical order: same physical corners as the model even for a 180 deg roll
-    assert np.abs(d.corners - truth).max() < 0.06
-    assert np.sqrt(np.mean((d.corners - truth) ** 2)) < 0.02
+    assert np.abs(d.corners - truth).max() < 0.15
+    assert np.sqrt(np.mean((d.corners - truth) ** 2)) < 0.05
+    assert np.abs((d.corners - truth).mean(axis=0)).max() < 0.02
 
 
 def test_missing_board_gives_reason_not_exception():
@@ -55,14 +57,14 @@ def test_tracking_from_hint_and_shifted_grid_rejected(tilted):
     det = ChessboardDetector(BOARD)
     d = det.detect(img, hint=truth + [2.0, -1.5])
     assert d.found and d.method == "track"
-    assert np.abs(d.corners - truth).max() < 0.06
+    assert np.abs(d.corners - truth).max() < 0.15
     # a hint one tile off converges onto a shifted lattice: the X-junction test refuses it
     c = truth.reshape(6, 9, 2)
     shifted = (c + np.gradient(c, axis=1)).reshape(-1, 2)
     assert lattice_check(img, shifted, BOARD) < 0.91      # a whole column fails
     assert lattice_check(img, truth, BOARD) == 1.0
     d2 = det.detect(img, hint=shifted)
-    assert not d2.found or np.abs(d2.corners - truth).max() < 0.06   # found again by search
+    assert not d2.found or np.abs(d2.corners - truth).max() < 0.15   # found again by search
 
 
 def test_grid_residual_flags_a_jumped_corner(tilted):

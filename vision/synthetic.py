@@ -1,8 +1,8 @@
 """Synthetic chessboard images with exactly known corners (numpy + OpenCV only).
 
 For tests and examples of :mod:`vision` without a renderer: a pinhole camera K looks at
-the board at pose (R, t); each output pixel is the area average of ``ss x ss``
-sub-pixel samples of the ideal print (tiles + white quiet zone on a grey background),
+the board at pose (R, t); each output pixel is the average of ``ss x ss``
+jittered sub-pixel samples of the ideal print (tiles + white quiet zone on a grey background),
 so the corners' true positions are the exact projections of the board model.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ from .board import Board
 
 def board_image(K: np.ndarray, rvec, tvec, board: Board | None = None, size=(640, 480), *,
                 ss: int = 4, quiet_squares: float = 1.0, black: int = 20, white: int = 235,
-                background: int = 90) -> tuple[np.ndarray, np.ndarray]:
+                background: int = 90, seed: int = 0, jitter: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Render the board seen by a pinhole camera.
 
     Parameters
@@ -26,7 +26,10 @@ def board_image(K: np.ndarray, rvec, tvec, board: Board | None = None, size=(640
         :class:`vision.Board`: corner 0 at the origin, z into the print).
     size : (W, H), px
     ss : int
-        Supersampling per axis.
+        Supersampling per axis (stratified, jittered with ``seed``).
+    seed : int
+    jitter : bool
+        False: regular sub-pixel grid (exact for edges on pixel boundaries).
 
     Returns
     -------
@@ -40,9 +43,14 @@ def board_image(K: np.ndarray, rvec, tvec, board: Board | None = None, size=(640
     t = np.asarray(tvec, float).ravel()
     Hm = K @ np.column_stack([Rm[:, 0], Rm[:, 1], t])      # board (a, b, 1) -> pixel
     Hi = np.linalg.inv(Hm)
-    u = (np.arange(W * ss) + 0.5) / ss - 0.5
-    v = (np.arange(H * ss) + 0.5) / ss - 0.5
-    uu, vv = np.meshgrid(u, v)
+    # stratified (jittered) sub-pixel samples: edges aligned with the pixel grid would
+    # otherwise be quantised to 1/ss px; jitter turns that into noise that averages out
+    rng = np.random.default_rng(seed)
+    uu, vv = np.meshgrid(np.arange(W * ss, dtype=float), np.arange(H * ss, dtype=float))
+    off_u = rng.uniform(0, 1, uu.shape) if jitter else 0.5
+    off_v = rng.uniform(0, 1, vv.shape) if jitter else 0.5
+    uu = (uu + off_u) / ss - 0.5
+    vv = (vv + off_v) / ss - 0.5
     p = Hi @ np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)])
     a, b = p[0] / p[2], p[1] / p[2]
     s = board.square_m
