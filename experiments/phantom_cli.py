@@ -7,6 +7,7 @@ Subcommands
 ``phantom simulate``    play a target open loop (masters = inverse-kinematics targets)
 ``phantom learn``       learn the three master trajectories so the probe follows the
                         target; measure by ground truth or by the rendered cameras
+``phantom view``        the interactive viewer playing the target (or offscreen snapshots)
 ``phantom benchmark``   real-time factor without rendering, wall time of one
                         camera-in-the-loop iteration
 
@@ -432,11 +433,15 @@ class PhantomLearner:
         The gain g is multiplied by ``decay`` after every trial (0.85; 1 keeps it), so the
         input settles instead of chasing stick-slip bursts that move between trials.
     progress : bool
+    on_trial : callable, optional
+        Called after every trial with (j, {"e_max_m": [...], "e_rms_m": [...]}) so callers
+        can write results as they come.
     """
 
     def __init__(self, law=None, *, mode: str = "per-cylinder", iterations: int = 10, measure=None,
                  initial: str = "target", taper_s: float = 0.1, backtrack: float | None = 0.5,
-                 decay: float = 0.85, progress: bool = False):
+                 decay: float = 0.85, progress: bool = False, on_trial=None):
+        self.on_trial = on_trial
         if backtrack is not None and not 0 < backtrack <= 1:
             raise ValueError(f"backtrack: expected a factor in (0, 1] or None, found {backtrack!r}")
         if not 0 < decay <= 1:
@@ -528,6 +533,9 @@ class PhantomLearner:
                     half = plant.params.master.stroke_m / 2
                     u_j = np.clip(u_j, -half, half)
                 walls.append(time.perf_counter() - t0)
+                if self.on_trial is not None:
+                    self.on_trial(j, {"e_max_m": list(emax), "e_rms_m": list(erms),
+                                      "e_max_measured_m": list(emeas)})
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(e_max_um=f"{emax[-1] * 1e6:.0f}")
@@ -734,8 +742,14 @@ def run_learning(args, progress: bool = True):
     if args.measure == "cameras":
         measure = CameraMeasure(tw, rate_hz=args.camera_rate, identify=args.identify, progress=progress)
     law = make_mimo_law(tw, P_d, tw.Ts) if args.mode == "mimo" else make_law(args.law, tw.params, len(P_d), tw.Ts)
+    on_trial = None
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+
+        def on_trial(j, partial):       # results as they come (a long camera run can be stopped)
+            (args.out / "phantom_learn_progress.json").write_text(json.dumps({"iteration": j, **partial}))
     learner = PhantomLearner(law, mode=args.mode, iterations=args.iterations, measure=measure,
-                             initial=args.initial, progress=progress)
+                             initial=args.initial, progress=progress, on_trial=on_trial)
     learner.fit(tw, P_d)
     return tw, tr, learner
 
