@@ -11,7 +11,7 @@ import importlib
 import os
 import sys
 
-AREAS = ("simulate_cli", "demo_cli", "learn_cli", "vision_cli", "repair_cli",
+AREAS = ("simulate_cli", "demo_cli", "learn_cli", "sweep_cli", "vision_cli", "repair_cli",
          "hardware_cli", "phantom_cli")
 
 

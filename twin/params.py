@@ -124,7 +124,7 @@ class Friction:
     holds any net force up to F_s (breakaway).
     """
 
-    F_s_N: float = 45.0
+    F_s_N: float = 38.0
     """breakaway (static) force"""
     F_c_N: float = 30.0
     """Coulomb (sliding) force"""
