@@ -5,6 +5,8 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
+# small dense algebra on 2 cores shared with MuJoCo: threaded BLAS only oversubscribes
+export OMP_NUM_THREADS ?= 1
 
 $(BIN)/activate:
 	$(PY) -m venv $(VENV)
