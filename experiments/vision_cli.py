@@ -132,9 +132,25 @@ def _setup(args):
 
 
 def cmd_validate(args) -> int:
-    from twin.vision_bench import plot_validation, run_validation
+    from twin.vision_bench import error_budget, plot_validation, run_validation
 
     setup = _setup(args)
+    if args.budget:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        with _progress(5, "budget") as bar:
+            res = error_budget(setup, progress=lambda s: (bar.set_postfix_str(s), bar.update(1)))
+        payload = {k: {"systematic_error_m": v.systematic_error_m,
+                       "systematic_error_uncorrected_m": v.systematic_error_uncorrected_m,
+                       "stochastic_error_m": v.stochastic_error_m, "reprojection_px": v.reprojection_px,
+                       "n_missing": v.n_missing} for k, v in res.items()}
+        payload["image_size_px"] = list(res["full"].calibration.image_size)
+        (out / "error_budget.json").write_text(json.dumps(payload, indent=2) + "\n")
+        text = "error budget (max deviation after scale correction / median spread):\n" + "\n".join(
+            f"  {k:28s} {v['systematic_error_m'] * 1e6:7.2f} um  {v['stochastic_error_m'] * 1e6:6.3f} um"
+            for k, v in payload.items() if isinstance(v, dict))
+        _emit(args, payload, text)
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with _progress(setup.n_steps + 1, "validate") as bar:
@@ -327,6 +343,8 @@ def register(subparsers) -> None:
                    help="true/nominal tile length (default: the paper's 1190 um over 7 cm)")
     q.add_argument("--jpeg", type=int, default=None, help="JPEG-compress every frame at this quality")
     q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--budget", action="store_true",
+                   help="error budget: re-run with identification, noise, distortion, JPEG changed")
     q.add_argument("--out", default="report/vision", help="output folder (figure, JSON, calibration)")
     q.add_argument("--json", action="store_true", help="print one JSON object")
     q.set_defaults(func=cmd_validate)

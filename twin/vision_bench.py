@@ -375,3 +375,39 @@ def render_sequence(setup: BenchSetup, n_pairs: int, *, rate_hz: float = 25.0, a
             mujoco.mj_forward(model, data)
             out.extend(r.render(data))
     return out
+
+
+def error_budget(setup: BenchSetup | None = None, progress=None) -> dict:
+    """Measured error budget: the bench re-run with one error source removed at a time.
+
+    Variants (each a full :func:`run_validation`):
+
+    - ``full``: the complete camera model, identified cameras (the reported figure);
+    - ``true_calibration``: exact camera parameters instead of the identified ones
+      (what is left is detection and the camera model, not identification);
+    - ``true_calibration_no_noise``: also without sensor noise (detection bias alone:
+      rendering, cornerSubPix);
+    - ``no_distortion``: lenses without distortion, identified (distortion model);
+    - ``jpeg90``: every frame JPEG-compressed at quality 90 (the paper's pitfall).
+
+    Returns
+    -------
+    dict name -> ValidationResult
+    """
+    setup = setup or BenchSetup()
+    cm = setup.camera_model
+    nominal = setup.marker.square_m
+    variants = {
+        "full": (setup, None),
+        "true_calibration": (setup, "truth"),
+        "true_calibration_no_noise": (replace(setup, camera_model=replace(cm, noise=False)), "truth"),
+        "no_distortion": (replace(setup, camera_model=replace(cm, distortion=False)), None),
+        "jpeg90": (replace(setup, camera_model=replace(cm, jpeg_quality=90)), None),
+    }
+    out = {}
+    for name, (s, cal) in variants.items():
+        calib = true_calibration(s, square_m=nominal) if cal == "truth" else None
+        out[name] = run_validation(s, calibration=calib)
+        if progress:
+            progress(name)
+    return out
