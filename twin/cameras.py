@@ -18,7 +18,7 @@ and seeded:
 2. depth-of-field blur: circle of confusion c = (f/N) f |z - z_f| / (z (z_f - f)) from
    the rendered depth, applied as a Gaussian of sigma = c/4 (the second moment of the
    disk) blended between a few blur levels;
-3. lens distortion (k1, k2, k3, p1, p2, OpenCV's model): the ideal pinhole image is
+3. lens distortion (k1, k2, k3, p1, p2 and a rational k4, OpenCV's model): the ideal pinhole image is
    rendered with a margin and remapped, output pixel -> ideal pixel through the exact
    inverse of the distortion;
 4. sensor: photon shot noise (Poisson in electrons), read noise (Gaussian, e-), gain
@@ -66,6 +66,10 @@ class CameraOptics:
         Focus distance; None: the rig's working distance.
     k1, k2, p1, p2, k3 : float, -
         Distortion coefficients in OpenCV's order.
+    k4 : float, -
+        Denominator term of OpenCV's rational model, (1 + k1 r^2 + ...)/(1 + k4 r^2).
+        Non-zero by default so the rendered lens is *not* in the family the
+        identification fits (k1, k2, k3, p1, p2): no inverse crime.
     """
 
     width_px: int = 2448
@@ -79,6 +83,7 @@ class CameraOptics:
     p1: float = 2e-4
     p2: float = -1e-4
     k3: float = 0.0
+    k4: float = 0.04
 
     def __post_init__(self):
         for name in ("width_px", "height_px"):
@@ -103,8 +108,8 @@ class CameraOptics:
 
     @property
     def dist(self) -> np.ndarray:
-        """True distortion (k1, k2, p1, p2, k3), shape (5,)."""
-        return np.array([self.k1, self.k2, self.p1, self.p2, self.k3])
+        """True distortion (k1, k2, p1, p2, k3, k4, k5, k6), shape (8,), OpenCV's rational model."""
+        return np.array([self.k1, self.k2, self.p1, self.p2, self.k3, self.k4, 0.0, 0.0])
 
     @property
     def distorted(self) -> bool:
@@ -272,7 +277,8 @@ class StereoRig:
     facing: tuple[float, float, float] = (0.0, 1.0, 0.0)
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     left: CameraOptics = field(default_factory=CameraOptics)
-    right: CameraOptics = field(default_factory=lambda: CameraOptics(k1=-0.07, k2=0.10, p1=-1.5e-4, p2=1e-4))
+    right: CameraOptics = field(default_factory=lambda: CameraOptics(k1=-0.07, k2=0.10, p1=-1.5e-4, p2=1e-4,
+                                                                     k4=0.03))
 
     def binned(self, n: int) -> "StereoRig":
         return replace(self, left=self.left.binned(n), right=self.right.binned(n))
@@ -532,7 +538,7 @@ class StereoRenderer:
         pos, Rc = self.camera_pose_world(data, side)
         Xc = (np.asarray(P_world, float) - pos) @ Rc
         o = self.optics[side]
-        D = o.dist if self.camera_model.distortion else np.zeros(5)
+        D = o.dist if self.camera_model.distortion else np.zeros(8)
         p, _ = cv2.projectPoints(Xc.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), o.K, D)
         return p.reshape(-1, 2)
 

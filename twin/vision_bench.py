@@ -168,8 +168,8 @@ def true_calibration(setup: BenchSetup, *, square_m: float | None = None) -> Ste
         t = r.true_stereo(data)
     sq = square_m if square_m is not None else setup.marker.true_square_m
     s = sq / setup.marker.true_square_m
-    D1 = t["D1"] if setup.camera_model.distortion else np.zeros(5)
-    D2 = t["D2"] if setup.camera_model.distortion else np.zeros(5)
+    D1 = t["D1"] if setup.camera_model.distortion else np.zeros(8)
+    D2 = t["D2"] if setup.camera_model.distortion else np.zeros(8)
     return StereoCalibration(t["image_size"], t["K1"], D1, t["K2"], D2, t["R"], t["T"] * s, sq,
                              0.0, 0.0, 0.0, (setup.marker.cols, setup.marker.rows), stereo_flags="truth")
 
