@@ -636,7 +636,7 @@ def plot_workspace(kin, P_d, path) -> str:
     a = 1e3 * (np.asarray(P_d) - P0)
     ax.plot(a[:, 0], a[:, 1], a[:, 2], "r", lw=1.5, label="target")
     ax.set_xlabel("SI [mm]"), ax.set_ylabel("LR [mm]"), ax.set_zlabel("AP [mm]")
-    fig.colorbar(sc, ax=ax, shrink=0.7, label="largest |x_i| (stroke used) [mm]")
+    fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.15, label="largest |x_i| (stroke used) [mm]")
     ax.legend()
     ax2 = fig.add_subplot(1, 2, 2)
     ax2.hist(rep.cond, bins=40, color="C2")
