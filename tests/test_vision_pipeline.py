@@ -90,3 +90,11 @@ def test_pipeline_reads_files(pairs, tmp_path):
     assert "unreadable" in recs[3].reason and recs[2].t == pytest.approx(0.2)
     with pytest.raises(VisionInputError, match="as many as left"):
         folder_source(L, R[:2])
+
+
+def test_pipeline_consumer_may_stop_early(pairs):
+    src = [(k * 0.04, p[0], p[1]) for k, p in enumerate(pairs)] * 3
+    gen = LivePipeline(_calib(), n_workers=2, slots=2).run(src)
+    first = [next(gen) for _ in range(2)]
+    gen.close()                                         # no hang, workers and memory released
+    assert [r.frame for r in first] == [0, 1]

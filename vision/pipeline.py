@@ -119,11 +119,13 @@ class LivePipeline:
                  for _ in range(self.n_workers)]
         for p in procs:
             p.start()
-        fed = {"n": 0, "done": False, "error": None}
+        fed = {"n": 0, "done": False, "error": None, "stop": False}
 
-        def feed():
+        def feed(slots=slots):
             try:
                 for idx, item in enumerate(source):
+                    if fed["stop"]:
+                        break
                     try:
                         t, left, right = item
                     except (TypeError, ValueError):
@@ -137,6 +139,8 @@ class LivePipeline:
                             fed["n"] = idx + 1
                             continue
                         slot = free.get()
+                        if slot < 0:        # the consumer stopped early
+                            break
                         slots[slot, 0] = left
                         slots[slot, 1] = right
                         tasks.put((idx, float(t), slot, None, None))
@@ -175,15 +179,18 @@ class LivePipeline:
                 raise fed["error"]
         finally:
             self.stats_ = PipelineStats(n_out, n_found, time.perf_counter() - t0, self.n_workers)
-            if not fed["done"]:
-                fed["done"] = True
-            th.join(timeout=2)
+            fed["stop"] = True
+            free.put(-1)                    # unblocks a feeder waiting for a free slot
+            th.join(timeout=5)
             for p in procs:
                 p.join(timeout=2)
                 if p.is_alive():
                     p.terminate()
             del slots
-            shm.close()
+            try:
+                shm.close()
+            except BufferError:             # a feeder thread still holds a view; freed with it
+                pass
             shm.unlink()
 
 
