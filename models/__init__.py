@@ -7,3 +7,4 @@ from pathlib import Path
 MODELS_DIR = Path(__file__).resolve().parent
 BENCH_XML = MODELS_DIR / "bench.xml"
 BENCH_TOML = MODELS_DIR / "bench.toml"
+PHANTOM_XML = MODELS_DIR / "phantom.xml"

@@ -48,14 +48,13 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from models import MODELS_DIR
+from models import PHANTOM_XML
 
 from .bench import add_hose_lines, set_motor, set_seal_friction
 from .errors import TwinInputError, TwinLimitError, check_trajectory
 from .kinematics import PhantomGeometry, PhantomKinematics
 from .params import BenchParams, default_params
 
-PHANTOM_XML = MODELS_DIR / "phantom.xml"
 ARMS = (1, 2, 3)
 
 
