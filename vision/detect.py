@@ -232,20 +232,10 @@ class ChessboardDetector:
             return Detection(False, reason="board touches the image border", method=method)
         half = min(self._half(sp), max(2, int(0.45 * sp)))
         hw = int(min(coarse_half, 0.45 * sp)) if coarse_half else 0
-        # refine on a pre-smoothed window around the board: a Gaussian of ~1.5 px removes
-        # most of cornerSubPix's pixel-phase bias on edges at an angle (0.05-0.1 px -> ~0.02 px)
-        pad = max(half, hw) + int(4 * self.presmooth_sigma_px) + 3
-        x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int) - pad, 0)
-        x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + pad + 1, [w, h])
-        roi = img[y0:y1, x0:x1]
-        if self.presmooth_sigma_px > 0:
-            roi = cv2.GaussianBlur(roi.astype(np.float32), (0, 0), self.presmooth_sigma_px)
-        c = (corners - [x0, y0]).astype(np.float32).reshape(-1, 1, 2)
+        c = corners.astype(np.float64)
         if hw:
-            c = cv2.cornerSubPix(roi, c, (hw, hw), (-1, -1),
-                                 (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 8, 0.05))
-        c = cv2.cornerSubPix(roi, c, (half, half), (-1, -1), crit).reshape(-1, 2).astype(np.float64)
-        c += [x0, y0]
+            c = self._subpix(img, c, hw, (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 8, 0.05))
+        c = self._subpix(img, c, half, crit)
         res = grid_residual(c, self.board)
         tol = max(1.0, self.max_grid_residual * sp)
         if not np.isfinite(res) or res > tol:
@@ -259,6 +249,37 @@ class ChessboardDetector:
                              method=method, grid_residual_px=res)
         c = canonical_order(img, c, self.board)
         return Detection(True, c, "", method, res)
+
+    def _subpix(self, img, corners, half, crit) -> np.ndarray:
+        """cornerSubPix on a pre-smoothed copy of the patches around the corners.
+
+        The Gaussian pre-smoothing (``presmooth_sigma_px``, ~1.5 px) removes most of
+        cornerSubPix's pixel-phase bias on edges at an angle (0.05-0.1 px -> ~0.02 px).
+        Only the patches are smoothed: they are stacked into one mosaic (each with a
+        margin of 4 sigma, so smoothing never mixes patches inside a window), smoothed
+        and refined in one call each.
+        """
+        h, w = img.shape
+        sig = float(self.presmooth_sigma_px)
+        R = int(half + math.ceil(4 * sig) + 2)
+        P = 2 * R + 1
+        xi = np.rint(corners).astype(int)
+        n = len(corners)
+        if xi.min() >= R and xi[:, 0].max() < w - R and xi[:, 1].max() < h - R:
+            # side by side: a wide strip smooths faster than a tall one
+            mosaic = np.concatenate([img[y - R:y + R + 1, x - R:x + R + 1] for x, y in xi], axis=1)
+            off = np.column_stack([xi[:, 0] - R - np.arange(n) * P, xi[:, 1] - R]).astype(np.float64)
+        else:   # near the border: one window around the whole board
+            x0, y0 = np.maximum(xi.min(axis=0) - R, 0)
+            x1, y1 = np.minimum(xi.max(axis=0) + R + 1, [w, h])
+            mosaic = img[y0:y1, x0:x1]
+            off = np.tile([float(x0), float(y0)], (n, 1))
+        mosaic = mosaic.astype(np.float32)
+        if sig > 0:
+            mosaic = cv2.GaussianBlur(mosaic, (0, 0), sig)
+        c = (corners - off).astype(np.float32).reshape(-1, 1, 2)
+        c = cv2.cornerSubPix(mosaic, c, (int(half), int(half)), (-1, -1), crit)
+        return c.reshape(-1, 2).astype(np.float64) + off
 
     def _track(self, img, hint) -> Detection:
         sp = spacing_px(hint, self.board)

@@ -26,6 +26,8 @@ _STOP = None
 
 
 def _worker(calib_dict, shm_name, slot_shape, n_slots, tasks, results, free, tracker_kw):
+    import cv2
+    cv2.setNumThreads(1)        # the workers are the parallelism; no oversubscription
     calib = StereoCalibration.from_dict(calib_dict)
     tracker = StereoTracker(calib, **tracker_kw)
     shm = shared_memory.SharedMemory(name=shm_name)
