@@ -475,7 +475,7 @@ class Repair:
             r_fit = self._xs[:n] - ys_fit
             # baseline sensitivities: the refit parameters move too
             base_cols = []
-            for q in baseline_parameters(p, ("friction_slave.F_c_N", "hose.E_wall_Pa")):
+            for q in baseline_parameters(p):  # an effect counts beyond these directions
                 dq = 0.05 * (abs(q.x0) or 1.0)
                 ysq, _ = simulate(set_params(p, {q.path: q.x0 + dq}), self._u[:n])
                 base_cols.append(ysq - ys_fit)
