@@ -110,13 +110,22 @@ def make_law(law: str, params: BenchParams, N: int, Ts: float = 1e-3, model: str
 
 
 class _FlatInverse:
-    """Initial guess from the two-mass model's numerical inversion (twin.reduced)."""
+    """Initial guess from the two-mass model's numerical inversion (twin.reduced).
 
-    def __init__(self, rm, Ts):
-        self.rm, self.Ts = rm, Ts
+    The inverse starts with a pre-load of the hose (the slave's friction and inertia),
+    a step away from y_d[0] where the bench rests; it is blended in over ``blend_s``
+    with a raised cosine so that the guess respects the drive's acceleration limit
+    (the CAN adapter checks it before any motion)."""
+
+    def __init__(self, rm, Ts, blend_s: float = 0.02):
+        self.rm, self.Ts, self.blend_s = rm, Ts, blend_s
 
     def initial_input(self, y_d):
-        return self.rm.invert(y_d, self.Ts)
+        u = self.rm.invert(y_d, self.Ts)
+        n = min(len(u), max(2, int(round(self.blend_s / self.Ts))))
+        w = np.ones(len(u))
+        w[:n] = 0.5 - 0.5 * np.cos(np.pi * np.arange(n) / n)
+        return y_d[0] + w * (u - y_d[0])
 
 
 def make_twin(hose_length_m: float = 10.0, segments: int = 3, seed: int = 0, noise_um: float | None = None,
