@@ -33,6 +33,7 @@ def _worker(calib_dict, shm_name, slot_shape, n_slots, tasks, results, free, tra
     shm = shared_memory.SharedMemory(name=shm_name)
     try:
         slots = np.ndarray((n_slots,) + slot_shape, np.uint8, buffer=shm.buf)
+        results.put("ready")
         while True:
             task = tasks.get()
             if task is _STOP:
@@ -82,13 +83,15 @@ class LivePipeline:
     slots : int, optional
         Shared-memory frame slots (bounded queue depth); default 2 per worker + 2.
     context : str
-        multiprocessing start method ("fork" on Linux; "spawn" works everywhere).
+        multiprocessing start method. "spawn" (default): clean workers; "fork" starts
+        faster but can hang when the parent already ran OpenCV's thread pool or a GL
+        context (seen here after rendering).
     tracker_kw : dict, optional
         Passed to each worker's StereoTracker (``use_tracking``, ``max_reprojection_px``).
     """
 
     def __init__(self, calib: StereoCalibration, n_workers: int = 2, *, slots: int | None = None,
-                 context: str = "fork", tracker_kw: dict | None = None):
+                 context: str = "spawn", tracker_kw: dict | None = None):
         if not isinstance(calib, StereoCalibration):
             raise VisionInputError(f"calib: expected a StereoCalibration, found {type(calib).__name__}")
         if int(n_workers) < 1:
@@ -121,6 +124,13 @@ class LivePipeline:
                  for _ in range(self.n_workers)]
         for p in procs:
             p.start()
+        ready = 0                            # wait for the workers: the clock times tracking only
+        while ready < len(procs):
+            try:
+                if results.get(timeout=60) == "ready":
+                    ready += 1
+            except queue.Empty:
+                raise RuntimeError("pipeline workers did not start within 60 s") from None
         fed = {"n": 0, "done": False, "error": None, "stop": False}
 
         def feed(slots=slots):
