@@ -194,3 +194,25 @@ def test_sessions_side_by_side_do_not_interfere():
         xa.append(a.step(uk)["x_slave"])
         b.step(0.0)            # a second drive holding still on the same twin
     np.testing.assert_allclose(xa, ref, atol=1e-12)
+
+
+def test_piston_beyond_stroke_is_flagged():
+    p0 = default_params()
+    # a negative spring on the slave stronger than the hose: it runs out of its cylinder
+    p = dc.replace(p0, residual=dc.replace(p0.residual, terms={"x_slave": 3.0e5}))
+    tr = BenchTwin(p, sensor=None).run(trajectories.sine(0.05, 0.2, 2.0))
+    assert "position_beyond_stroke" in tr.flags
+    assert "position_beyond_stroke" not in BenchTwin(p0, sensor=None).run(
+        trajectories.sine(0.05, 0.2, 2.0)).flags
+
+
+@pytest.mark.parametrize("air", [0.005, 0.02, 0.05])
+def test_trapped_air_keeps_the_chain_stable(air):
+    """The trapped-air spring stays monotonic down to vacuum: a hard +-60 mm excitation
+    stays inside the stroke and finite."""
+    from twin.fit import excitation
+    p0 = default_params()
+    p = dc.replace(p0, hose=dc.replace(p0.hose, air_fraction=air))
+    tr = BenchTwin(p, sensor=None).run(excitation(10.0))
+    assert "simulation_unstable" not in tr.flags
+    assert "position_beyond_stroke" not in tr.flags

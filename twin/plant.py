@@ -371,6 +371,10 @@ class BenchTwin:
             flags.append("pressure_exceeds_rating")
         if p_min < -1.0e5:
             flags.append("pressure_below_vacuum")
+        if max(np.max(np.abs(xm)), np.max(np.abs(xs))) > 0.5 * max(p.master.stroke_m, p.slave.stroke_m):
+            # a piston left its cylinder: the parameters (e.g. much trapped air) made the
+            # chain too soft for this motion; the trial is not physical
+            flags.append("position_beyond_stroke")
         bad = self._stepper.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
         if bad.number:
             # MuJoCo reset the state after a non-finite acceleration: the trial is void
