@@ -255,13 +255,25 @@ class ChessboardDetector:
 
         The Gaussian pre-smoothing (``presmooth_sigma_px``, ~1.5 px) removes most of
         cornerSubPix's pixel-phase bias on edges at an angle (0.05-0.1 px -> ~0.02 px).
-        Only the patches are smoothed: they are stacked into one mosaic (each with a
-        margin of 4 sigma, so smoothing never mixes patches inside a window), smoothed
-        and refined in one call each.
+        Only the patches are smoothed: they are stacked into one strip (each with a
+        margin of 4 sigma + 6 px around the window), smoothed and refined in one call.
+        A corner that moves towards the edge of its patch is refined again from a patch
+        centred on where it went (the window must never leave its own patch).
         """
+        c = np.asarray(corners, np.float64)
+        slack = 6
+        for _ in range(6):
+            new = self._subpix_once(img, c, half, crit, slack)
+            moved = np.abs(new - np.rint(c)).max()
+            c = new
+            if moved < slack - 1:
+                break
+        return c
+
+    def _subpix_once(self, img, corners, half, crit, slack) -> np.ndarray:
         h, w = img.shape
         sig = float(self.presmooth_sigma_px)
-        R = int(half + math.ceil(4 * sig) + 2)
+        R = int(half + slack + math.ceil(4 * sig) + 1)
         P = 2 * R + 1
         xi = np.rint(corners).astype(int)
         n = len(corners)
@@ -279,7 +291,10 @@ class ChessboardDetector:
             mosaic = cv2.GaussianBlur(mosaic, (0, 0), sig)
         c = (corners - off).astype(np.float32).reshape(-1, 1, 2)
         c = cv2.cornerSubPix(mosaic, c, (int(half), int(half)), (-1, -1), crit)
-        return c.reshape(-1, 2).astype(np.float64) + off
+        c = c.reshape(-1, 2).astype(np.float64) + off
+        # a corner pushed out of its own patch is meaningless: put it back at the edge, the
+        # next pass continues from there
+        return np.clip(c, np.rint(corners) - slack, np.rint(corners) + slack)
 
     def _track(self, img, hint) -> Detection:
         sp = spacing_px(hint, self.board)
@@ -290,10 +305,15 @@ class ChessboardDetector:
             m_rev = np.linalg.norm(det.corners[::-1] - hint, axis=1)
             return min(m.max(), m_rev.max())
 
-        # 1. fine window straight from the prediction: enough when it was close
+        # 1. fine window straight from the prediction: enough when it was close. A true
+        #    corner is a fixed point for any window; a refinement stuck off the corner
+        #    (prediction near the window edge) moves when re-run with half the window.
         det = self._finish(img, hint, "track")
         if det.found and moved(det) < 0.5 * half:
-            return det
+            check = self._subpix(img, det.corners, max(3, half // 2),
+                                 (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 10, 1e-2))
+            if np.abs(check - det.corners).max() < 0.3:
+                return det
         # 2. wide window first (up to 0.4 spacing), then the fine one
         det = self._finish(img, hint, "track", coarse_half=int(0.4 * sp))
         if det.found and moved(det) > 0.3 * sp:
