@@ -83,7 +83,8 @@ class LivePipeline:
     slots : int, optional
         Shared-memory frame slots (bounded queue depth); default 2 per worker + 2.
     context : str
-        multiprocessing start method. "spawn" (default): clean workers; "fork" starts
+        multiprocessing start method (scripts using "spawn" need the usual
+        ``if __name__ == "__main__":`` guard). "spawn" (default): clean workers; "fork" starts
         faster but can hang when the parent already ran OpenCV's thread pool or a GL
         context (seen here after rendering).
     tracker_kw : dict, optional
@@ -124,13 +125,21 @@ class LivePipeline:
                  for _ in range(self.n_workers)]
         for p in procs:
             p.start()
-        ready = 0                            # wait for the workers: the clock times tracking only
+        ready, t_start = 0, time.perf_counter()   # wait for the workers: the clock times tracking only
         while ready < len(procs):
             try:
-                if results.get(timeout=60) == "ready":
+                if results.get(timeout=0.5) == "ready":
                     ready += 1
             except queue.Empty:
-                raise RuntimeError("pipeline workers did not start within 60 s") from None
+                if any(not p.is_alive() for p in procs) or time.perf_counter() - t_start > 120:
+                    for p in procs:
+                        p.terminate()
+                    del slots
+                    shm.close()
+                    shm.unlink()
+                    raise RuntimeError(
+                        "pipeline workers did not start (with the 'spawn' start method a script "
+                        "must guard its entry point with `if __name__ == \"__main__\":`)") from None
         fed = {"n": 0, "done": False, "error": None, "stop": False}
 
         def feed(slots=slots):
