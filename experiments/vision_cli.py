@@ -401,8 +401,14 @@ def demo(out_dir: Path) -> list[str]:
     photos = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv_stereo"
     if photos.is_dir():
         L, R = sorted(photos.glob("left*.jpg")), sorted(photos.glob("right*.jpg"))
-        ident = StereoIdentifier(Board(9, 6, 0.025)).fit([(read_image(a), read_image(b)) for a, b in zip(L, R)])
+        import warnings
+        from vision import CoverageWarning
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", CoverageWarning)
+            ident = StereoIdentifier(Board(9, 6, 0.025)).fit([(read_image(a), read_image(b))
+                                                              for a, b in zip(L, R)])
         c = ident.calibration_
         lines.append(f"OpenCV photographs: rms left {c.rms_left_px:.3f} px, right {c.rms_right_px:.3f} px, "
-                     f"stereo {c.rms_stereo_px:.3f} px, baseline {c.baseline_m * 1e3:.1f} mm")
+                     f"stereo {c.rms_stereo_px:.3f} px, baseline {c.baseline_m * 1e3:.1f} mm"
+                     + (" (views miss some image corner zones: warned)" if caught else ""))
     return lines
