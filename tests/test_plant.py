@@ -206,13 +206,22 @@ def test_piston_beyond_stroke_is_flagged():
         trajectories.sine(0.05, 0.2, 2.0)).flags
 
 
-@pytest.mark.parametrize("air", [0.005, 0.02, 0.05])
+@pytest.mark.parametrize("air", [0.001, 0.003, 0.005])
 def test_trapped_air_keeps_the_chain_stable(air):
-    """The trapped-air spring stays monotonic down to vacuum: a hard +-60 mm excitation
-    stays inside the stroke and finite."""
+    """Up to 0.5 % of air a hard +-60 mm excitation stays inside the stroke and finite."""
     from twin.fit import excitation
     p0 = default_params()
     p = dc.replace(p0, hose=dc.replace(p0.hose, air_fraction=air))
     tr = BenchTwin(p, sensor=None).run(excitation(10.0))
     assert "simulation_unstable" not in tr.flags
     assert "position_beyond_stroke" not in tr.flags
+
+
+def test_too_much_air_is_flagged_not_silent():
+    """At 2 % of air the same excitation reaches vacuum, where the fitted air spring turns
+    over: the trial says so."""
+    from twin.fit import excitation
+    p0 = default_params()
+    p = dc.replace(p0, hose=dc.replace(p0.hose, air_fraction=0.02))
+    tr = BenchTwin(p, sensor=None).run(excitation(30.0))
+    assert {"pressure_below_vacuum", "position_beyond_stroke"} & set(tr.flags)

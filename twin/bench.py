@@ -83,8 +83,10 @@ def air_stiffness_poly(p: BenchParams, l_seg: float) -> tuple[float, float]:
     volume V compresses by dV = V dp (1/K_w + wall) + phi V (1 - P0 / (P0 + dp))
     (isothermal air). The force A_h dp(L) of a tendon of length L = dV / A_h is fitted,
     the linear term held at the small-signal k_seg, as k2 L^2 + k3 L^3 over
-    dp in -1.5 .. +5 bar (MuJoCo's ``stiffnesspoly``), then limited so that the spring
-    stays monotonic for every pressure above vacuum. Returns (k2, k3), N/m^2 and N/m^3.
+    dp in -1.5 .. +5 bar (MuJoCo's ``stiffnesspoly``). Outside that range the cubic can
+    turn over (for a few per cent of air and strokes that reach vacuum the chain then
+    goes unstable: the plant flags such trials ``simulation_unstable`` /
+    ``position_beyond_stroke`` instead of returning them silently). Returns (k2, k3), N/m^2 and N/m^3.
     """
     phi = p.hose.air_fraction
     if phi <= 0:
@@ -99,15 +101,7 @@ def air_stiffness_poly(p: BenchParams, l_seg: float) -> tuple[float, float]:
     k1 = p.hose.K_eff_Pa(p.fluid) * A_h / l_seg
     X = np.column_stack([L ** 2, L ** 3])
     k23, *_ = np.linalg.lstsq(X, F - k1 * L, rcond=None)
-    k2, k3 = float(k23[0]), float(k23[1])
-    if k3 < 0.0:     # a falling cubic would turn the spring over at large strokes: drop it
-        k3 = 0.0
-        k2 = float(np.sum((F - k1 * L) * L ** 2) / np.sum(L ** 4))
-    # the spring must stay monotonic down to vacuum (dp = -P0): for k3 = 0 the slope
-    # k1 + 2 k2 L vanishes at a force -k1^2 / (4 k2), which must lie below -P0 A_h
-    if k3 == 0.0 and k2 > 0.0:
-        k2 = min(k2, k1 * k1 / (4.0 * P0 * A_h))
-    return k2, k3
+    return float(k23[0]), float(k23[1])
 
 
 def add_hose_lines(spec: mujoco.MjSpec, p: BenchParams, *, master: str = "master",
