@@ -9,7 +9,8 @@ import numpy as np
 from .errors import TwinInputError, check_positive
 
 
-def _time(duration_s: float, Ts: float) -> np.ndarray:
+def time_axis(duration_s: float, Ts: float) -> np.ndarray:
+    """Sample times k Ts of a trajectory lasting ``duration_s`` (s), shape (N,), N >= 2."""
     check_positive("duration_s", duration_s, unit="s")
     check_positive("Ts", Ts, unit="s")
     n = int(round(duration_s / Ts))
@@ -24,7 +25,7 @@ def sine(stroke_m: float = 0.05, frequency_hz: float = 0.2, duration_s: float | 
     that starts at rest at its lowest point. Default duration: two periods."""
     check_positive("stroke_m", stroke_m, unit="m")
     check_positive("frequency_hz", frequency_hz, unit="Hz")
-    t = _time(2.0 / frequency_hz if duration_s is None else duration_s, Ts)
+    t = time_axis(2.0 / frequency_hz if duration_s is None else duration_s, Ts)
     return -0.5 * stroke_m * np.cos(2 * np.pi * frequency_hz * t)
 
 
@@ -45,7 +46,7 @@ def breathing(amplitude_m: float = 0.02, period_s: float = 5.0, n: int = 2,
     check_positive("period_s", period_s, unit="s")
     if not isinstance(n, (int, np.integer)) or not 1 <= n <= 6:
         raise TwinInputError(f"n: expected an integer in 1..6, found {n!r}")
-    t = _time(period_s if duration_s is None else duration_s, Ts)
+    t = time_axis(period_s if duration_s is None else duration_s, Ts)
     return amplitude_m / 2 - amplitude_m * np.cos(np.pi * t / period_s) ** (2 * n)
 
 
@@ -57,6 +58,6 @@ def smooth_move(distance_m: float = 0.15, move_s: float = 2.0, dwell_s: float = 
     check_positive("move_s", move_s, unit="s")
     check_positive("dwell_s", dwell_s, unit="s", allow_zero=True)
     x0 = -distance_m / 2 if start_m is None else start_m
-    t = _time(move_s + 2 * dwell_s, Ts)
+    t = time_axis(move_s + 2 * dwell_s, Ts)
     s = np.clip((t - dwell_s) / move_s, 0.0, 1.0)
     return x0 + distance_m * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)

@@ -31,6 +31,7 @@ from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import gaussian_filter1d
 
 from .errors import TwinInputError, TwinLimitError, check_positive
+from .trajectories import time_axis
 from .kinematics import PhantomKinematics
 
 AXES = ("SI", "LR", "AP")
@@ -92,13 +93,7 @@ class Trajectory3D:
 
 
 # ---- generators ---------------------------------------------------------------------
-def _t(duration_s: float, Ts: float) -> np.ndarray:
-    check_positive("duration_s", duration_s, unit="s")
-    check_positive("Ts", Ts, unit="s")
-    n = int(round(duration_s / Ts))
-    if n < 2:
-        raise TwinInputError(f"duration_s: expected at least 2 samples of {Ts:g} s, found {duration_s!r}")
-    return np.arange(n) * Ts
+_t = time_axis
 
 
 def _amp(name: str, a) -> np.ndarray:
