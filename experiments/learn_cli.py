@@ -33,19 +33,24 @@ DEFAULTS = {
     "p": {"kP": 0.2, "kD": 0.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
     "d": {"kP": 0.0, "kD": 5.0, "d": 0, "sigma": 50.0, "q_cutoff_hz": 8.0},   # the difference is the lead
     "pd": {"kP": 0.2, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
-    "combined": {"kP": 0.2, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 8.0},
+    "combined": {"kP": 0.2, "kD": 5.0, "d": 92, "sigma": 50.0, "q_cutoff_hz": 12.0},
     "inversion": {"gamma": 0.5, "q_cutoff_hz": 8.0},
     "norm-optimal": {"w_du": 1e-2, "w_s": 1.0, "q_cutoff_hz": 15.0},
 }
 
 
 def make_target(name: str = "breathing", amplitude_m: float = 0.02, period_s: float = 5.0,
-                Ts: float = 1e-3, lead_in_s: float = 0.0) -> np.ndarray:
+                Ts: float = 1e-3, lead_in_s: float = 0.0, start: str = "exhale") -> np.ndarray:
     """One period of a target trajectory, shape (N,), m, optionally after ``lead_in_s`` of
     rest (time in which the learned input can pre-load the hose before the target moves;
-    the error there counts like everywhere else)."""
+    the error there counts like everywhere else).
+
+    A breathing cycle starts at its end-exhale dwell (``start="exhale"``), where the bench
+    can rest: started at the sharp end-inhale turn instead, the target leaves rest with a
+    finite acceleration and moves ~130 um in the ~90 ms the pressure wave needs through
+    10 m of hose (c ~ 110 m/s), an error no input can prevent."""
     if name == "breathing":
-        y = trajectories.breathing(amplitude_m=amplitude_m, period_s=period_s, Ts=Ts)
+        y = trajectories.breathing(amplitude_m=amplitude_m, period_s=period_s, Ts=Ts, start=start)
     elif name == "sine":
         y = trajectories.sine(stroke_m=amplitude_m, frequency_hz=1.0 / period_s, duration_s=period_s, Ts=Ts)
     elif name == "move":
@@ -173,6 +178,9 @@ def register(subparsers) -> None:
     p.add_argument("--trajectory", choices=TRAJECTORIES, default="breathing", help="target (default breathing)")
     p.add_argument("--amplitude-mm", type=float, default=20.0, help="target amplitude, mm (default 20)")
     p.add_argument("--period", type=float, default=5.0, help="target period, s (default 5)")
+    p.add_argument("--start", choices=("exhale", "inhale"), default="exhale",
+                   help="where a breathing target begins: its end-exhale dwell (default) or the "
+                        "sharp end-inhale turn")
     p.add_argument("--lead-in", type=float, default=0.0,
                    help="rest before the target starts, s (default 0; 0.3 lets the input pre-load the hose)")
     p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and friction variation")
@@ -246,7 +254,8 @@ def _over(args) -> dict:
 def _cmd_learn(args) -> int:
     t0 = time.perf_counter()
     twin = make_twin(args.hose_length, args.segments, args.seed, args.noise_um, args.friction_variation)
-    y_d = make_target(args.trajectory, args.amplitude_mm * 1e-3, args.period, twin.Ts, args.lead_in)
+    y_d = make_target(args.trajectory, args.amplitude_mm * 1e-3, args.period, twin.Ts, args.lead_in,
+                      start=args.start)
     if args.plant == "can":
         try:
             from hardware import open_plant

@@ -225,3 +225,13 @@ def test_too_much_air_is_flagged_not_silent():
     p = dc.replace(p0, hose=dc.replace(p0.hose, air_fraction=0.02))
     tr = BenchTwin(p, sensor=None).run(excitation(30.0))
     assert {"pressure_below_vacuum", "position_beyond_stroke"} & set(tr.flags)
+
+
+def test_breathing_can_start_at_the_exhale_dwell():
+    y_in = trajectories.breathing(0.02, 5.0, 2, start="inhale")
+    y_ex = trajectories.breathing(0.02, 5.0, 2, start="exhale")
+    np.testing.assert_allclose(y_ex[:2500], y_in[2500:], atol=1e-12)
+    acc = np.diff(y_ex, 2) / 1e-6
+    assert abs(acc[0]) < 1e-6 < abs(np.diff(y_in, 2)[0] / 1e-6)
+    with pytest.raises(TwinInputError, match=r"start: expected 'inhale' or 'exhale'"):
+        trajectories.breathing(start="middle")

@@ -30,7 +30,8 @@ def sine(stroke_m: float = 0.05, frequency_hz: float = 0.2, duration_s: float | 
 
 
 def breathing(amplitude_m: float = 0.02, period_s: float = 5.0, n: int = 2,
-              duration_s: float | None = None, Ts: float = 1e-3) -> np.ndarray:
+              duration_s: float | None = None, Ts: float = 1e-3,
+              start: str = "inhale") -> np.ndarray:
     """Lujan's breathing curve z(t) = z0 - b cos^(2n)(pi t / tau), centred on mid-stroke.
 
     Parameters
@@ -41,12 +42,21 @@ def breathing(amplitude_m: float = 0.02, period_s: float = 5.0, n: int = 2,
         Breathing period tau (0.2 Hz: 5 s).
     n : int
         Shape exponent (1..4); larger n gives longer exhale dwell.
+    start : {"inhale", "exhale"}
+        Where t = 0 falls: at the sharp end-inhale turn (z0 - b; the curve then leaves
+        rest with a finite acceleration), or half a period later at the end-exhale dwell
+        (z0; velocity, acceleration and jerk all vanish there), where a breathing cycle
+        naturally begins.
     """
+    if start not in ("inhale", "exhale"):
+        raise TwinInputError(f"start: expected 'inhale' or 'exhale', found {start!r}")
     check_positive("amplitude_m", amplitude_m, unit="m")
     check_positive("period_s", period_s, unit="s")
     if not isinstance(n, (int, np.integer)) or not 1 <= n <= 6:
         raise TwinInputError(f"n: expected an integer in 1..6, found {n!r}")
     t = time_axis(period_s if duration_s is None else duration_s, Ts)
+    if start == "exhale":
+        t = t + period_s / 2
     return amplitude_m / 2 - amplitude_m * np.cos(np.pi * t / period_s) ** (2 * n)
 
 
