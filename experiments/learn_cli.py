@@ -291,7 +291,7 @@ def _learn_on(plant, twin, y_d, args, t0) -> int:
         out["replay_e_max_m"] = [float(v) for v in rep.e_max]
         out["replay_e_max_worst_m"] = float(rep.e_max.max())
     if args.plot is not None and res is not None:
-        out["plot"] = str(plot_learning(res, args.plot, replay=out.get("replay_e_max_m")))
+        out["plot"] = str(plot_learning(res, args.plot, replay=out.get("replay_e_max_m"), title=args.law))
     out["wall_s"] = time.perf_counter() - t0
     if args.json:
         print(json.dumps(out, default=float))
@@ -304,7 +304,7 @@ def _learn_on(plant, twin, y_d, args, t0) -> int:
     return 0
 
 
-def plot_learning(res: ilc.LearningResult, path, replay=None) -> pathlib.Path:
+def plot_learning(res: ilc.LearningResult, path, replay=None, title: str | None = None) -> pathlib.Path:
     """Max error per iteration (and replays) plus the first and last error, like the paper's Fig. 15/16."""
     import matplotlib
     matplotlib.use("Agg")
@@ -322,7 +322,7 @@ def plot_learning(res: ilc.LearningResult, path, replay=None) -> pathlib.Path:
     ax[1].plot(t, res.e[0] * 1e6, label="j = 0")
     ax[1].plot(t, res.e[res.best_iteration] * 1e6, label=f"j = {res.best_iteration} (best)")
     ax[1].set_xlabel("t [s]"); ax[1].set_ylabel("e [um]"); ax[1].legend()
-    fig.suptitle(f"ILC {res.law.get('law')}: {res.reason}")
+    fig.suptitle(f"ILC {title or res.law.get('law')}: {res.reason}")
     fig.tight_layout(); fig.savefig(path, dpi=100); plt.close(fig)
     return path
 
@@ -337,7 +337,8 @@ def demo(out_dir: pathlib.Path) -> list[str]:
     res = run_learning(twin, twin.params, y_d, "combined", 10)
     wall = time.perf_counter() - t0
     rep = ilc.replay(twin, res.u_learned, 3, y_d=y_d)
-    png = plot_learning(res, out_dir / "ilc_combined.png", replay=list(rep.e_max))
+    png = plot_learning(res, out_dir / "ilc_combined.png", replay=list(rep.e_max),
+                        title="combined (two-mass inversion, then PD)")
     return [f"ILC combined, 10 m twin: e_max {res.e_max[0] * 1e6:.0f} um (j=0) -> best "
             f"{res.e_max.min() * 1e6:.0f} um (j={res.best_iteration}) in {wall:.1f} s",
             f"replay x3: worst {rep.e_max.max() * 1e6:.0f} um", f"figure: {png}"]
