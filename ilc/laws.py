@@ -15,6 +15,8 @@ Any law takes an optional Q-filter (:mod:`ilc.qfilter`) applied to u_j + L e_j.
 """
 from __future__ import annotations
 
+import abc
+
 import numpy as np
 from scipy.ndimage import convolve1d
 
@@ -83,7 +85,7 @@ def pd_correction(e_j: np.ndarray, kP: float, kD: float, d: int, sigma: float) -
     return du
 
 
-class ILCLaw:
+class ILCLaw(abc.ABC):
     """Base of the learning laws: u_{j+1} = Q (u_j + L e_j).
 
     Parameters
@@ -100,9 +102,9 @@ class ILCLaw:
             raise ILCInputError(f"q: expected a callable Q-filter or None, found {type(q).__name__}")
         self.q = q
 
+    @abc.abstractmethod
     def correction(self, e_j: np.ndarray, u_j: np.ndarray | None = None) -> np.ndarray:
         """L e_j, shape (N,) (or (N, m) for a block of columns), m."""
-        raise NotImplementedError
 
     def update(self, u_j, e_j, u_ref=None) -> np.ndarray:
         """Next trial's input, shape (N,), m.
@@ -127,8 +129,11 @@ class ILCLaw:
         return self.correction(np.eye(N))
 
     def frequency_response(self, w) -> np.ndarray:
-        """L(e^{jw}) for a long trial, w in rad/sample; complex, shape of ``w``."""
-        raise NotImplementedError
+        """L(e^{jw}) for a long trial, w in rad/sample; complex, shape of ``w``.
+
+        Only shift-invariant laws have one; the lifted laws (norm-optimal) do not."""
+        raise ILCInputError(f"{self.name}: this law is not shift-invariant and has no "
+                            f"frequency response; use lifted(N) for its learning matrix")
 
     def params(self) -> dict:
         return {"law": self.name}
