@@ -36,7 +36,6 @@ def run_benchmark(duration_s: float = 10.0, repeats: int = 3, progress: bool = T
     err_twin = float(np.max(np.abs(tr.x_slave_true - ref.x_slave_true)))
 
     rm = ReducedModel(p, "physical", 3)
-    t0 = time.perf_counter()
     ivp_ref = rm.simulate(u, rtol=1e-9, atol=1e-12)
     bar.update()
     rows = []

@@ -15,6 +15,17 @@ AREAS = ("simulate_cli", "demo_cli", "learn_cli", "sweep_cli", "vision_cli", "re
          "hardware_cli", "phantom_cli")
 
 
+def optional_area(name: str):
+    """Import ``experiments.<name>``, or return None if that module is not there (a
+    missing dependency inside it still raises)."""
+    try:
+        return importlib.import_module(f"experiments.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name == f"experiments.{name}":
+            return None
+        raise
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hydrotwin",
@@ -22,13 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "hydraulic actuator (Actuators 2024, 13, 90).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in AREAS:
-        try:
-            mod = importlib.import_module(f"experiments.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"experiments.{name}":
-                continue
-            raise
-        mod.register(sub)
+        mod = optional_area(name)
+        if mod is not None:
+            mod.register(sub)
     return parser
 
 

@@ -6,11 +6,12 @@ their ``demo(out_dir) -> list[str]``.
 """
 from __future__ import annotations
 
-import importlib
 import json
 import time
 import traceback
 from pathlib import Path
+
+from .cli import optional_area
 
 SECTIONS = (
     ("learn_cli", "Iterative learning control"),
@@ -50,19 +51,14 @@ def axis_demo(out: Path) -> list[str]:
     return lines
 
 
-def run_demo(out: Path, quick: bool = False) -> dict:
+def run_demo(out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     summary = {}
     report = ["# hydrotwin demo report", ""]
     sections = [("axis", "Axis twin (single-axis bench)", axis_demo)]
     for mod_name, title in SECTIONS:
-        try:
-            mod = importlib.import_module(f"experiments.{mod_name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"experiments.{mod_name}":
-                continue
-            raise
-        if hasattr(mod, "demo"):
+        mod = optional_area(mod_name)
+        if mod is not None and hasattr(mod, "demo"):
             sections.append((mod_name.replace("_cli", ""), title, mod.demo))
     for key, title, fn in sections:
         sub = out / key

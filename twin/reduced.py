@@ -260,10 +260,10 @@ class ReducedModel:
         return float(math.sqrt(w2[0]) / (2 * math.pi))
 
     # ---- nonlinear simulation --------------------------------------------------------
-    def rhs_factory(self, u: np.ndarray, Ts: float, v_eps: float = 1e-4):
+    def rhs_factory(self, u: np.ndarray, Ts: float, v_eps: float = 1e-4, friction: bool = True):
         """The full nonlinear right-hand side f(t, z) for scipy, with the setpoint held
         per sample (ZOH) and seal friction regularised as a smooth Stribeck curve
-        F = [F_c + (F_s-F_c) exp(-(v/v_s)^2)] tanh(v / v_eps)."""
+        F = [F_c + (F_s-F_c) exp(-(v/v_s)^2)] tanh(v / v_eps) (zero if not ``friction``)."""
         ch, p = self.chain, self.params
         n = len(ch.M)
         Minv = 1.0 / ch.M
@@ -273,6 +273,8 @@ class ReducedModel:
         N = len(u)
 
         def fric(v, fr):
+            if not friction:
+                return 0.0
             return (fr.F_c_N + (fr.F_s_N - fr.F_c_N) * math.exp(-(v / fr.v_s_m_s) ** 2)) \
                 * math.tanh(v / v_eps)
 
@@ -324,23 +326,11 @@ class ReducedModel:
         sampled at t_k before u[k] acts, and ``nfev``.
         """
         u = check_trajectory("u", u)
-        p = self.params
-        if not friction:
-            p0 = p
-            import dataclasses as dc
-            p = dc.replace(p0, friction_master=dc.replace(p0.friction_master, F_s_N=0.0, F_c_N=0.0),
-                           friction_slave=dc.replace(p0.friction_slave, F_s_N=0.0, F_c_N=0.0))
-            saved, self.params = self.params, p
-        try:
-            f = self.rhs_factory(u, Ts)
-            N = len(u)
-            t_eval = np.arange(N) * Ts
-            sol = integrate.solve_ivp(f, (0.0, t_eval[-1]), self.initial_state(float(u[0])),
-                                      t_eval=t_eval, method=method, rtol=rtol, atol=atol,
-                                      max_step=Ts)
-        finally:
-            if not friction:
-                self.params = saved
+        f = self.rhs_factory(u, Ts, friction=friction)
+        t_eval = np.arange(len(u)) * Ts
+        sol = integrate.solve_ivp(f, (0.0, t_eval[-1]), self.initial_state(float(u[0])),
+                                  t_eval=t_eval, method=method, rtol=rtol, atol=atol,
+                                  max_step=Ts)
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed for {self.name}: {sol.message}")
         ch = self.chain
@@ -406,11 +396,10 @@ class ReducedModel:
         periodic = abs(y[-1] + (y[1] - y[0]) - y[0]) < 1e-9 + 1e-3 * np.ptp(y)
         ext = np.concatenate([y[-pad:] if periodic else np.full(pad, y[0]), y,
                               y[:pad] if periodic else np.full(pad, y[-1])])
-        y_full = ext
+        y = ext
 
         def der(x):
             return np.gradient(x, Ts)
-        y = y_full
         d1 = der(y)
         d2 = der(d1)
 
